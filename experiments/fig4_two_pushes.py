@@ -3,12 +3,16 @@
 hard enough to stop the forward motion for a moment; the generator recovers with the
 ankle strategy and by adjusting footsteps.
 
-    python -m experiments.fig4_two_pushes --out out/fig4
+    python -m experiments.fig4_two_pushes --out out/fig4                  # LIP
+    python -m experiments.fig4_two_pushes --backend mjx --out out/fig4    # MJX humanoid (CPU: ~1 min)
 
-``lip_rollout`` takes one ``Push``; the two pushes are simulated by running the rollout
-up to the tick where the second push starts (with the first push), then continuing from
-the returned state (``state0``/``k0``) with the second push. Saves
-DIR/fig4_two_pushes.png and prints a summary.
+LIP: ``lip_rollout`` takes one ``Push``; the two pushes are simulated by running the
+rollout up to the tick where the second push starts (with the first push), then
+continuing from the returned state (``state0``/``k0``) with the second push. MJX: one
+rollout of the walking humanoid (:mod:`dcmjax.sim.mjx_walk_tsc`) with both pushes in one
+``Push`` of (2,) fields, on the pelvis; "landed" footsteps are the measured foot sites in
+the double support after each touchdown. Saves DIR/fig4_two_pushes.png (LIP) or
+DIR/fig4_two_pushes_mjx.png and prints a summary.
 """
 
 from __future__ import annotations
@@ -52,6 +56,39 @@ def run(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7), pus
     res = r2._replace(max_xi_error=jnp.maximum(r1.max_xi_error, r2.max_xi_error),
                       t_fall=jnp.where(jnp.isfinite(r1.t_fall), r1.t_fall, r2.t_fall), trajectory=trace)
     return params, feet, pushes, res, trace, s2
+
+
+def run_mjx(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7), push_time=0.2,
+            impulses=(30.0, 30.0), direction_deg=180.0, duration=0.1, settle=1.5):
+    """:func:`run` on the walking MJX humanoid; the same return values (``res`` as a
+    ``RolloutResult``, the final state as a namespace with the landed ``feet``)."""
+    from types import SimpleNamespace
+
+    import jax
+    import jax.numpy as jnp
+
+    import dcmjax as d
+    from dcmjax.sim import Push
+    from dcmjax.sim import mjx_walk_tsc as W
+    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+
+    h = Humanoid.load()
+    d0 = standing_data(h)
+    dtype = d0.qpos.dtype
+    feet = W.walk_footsteps(h, n_steps, step_length, d0)
+    params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0))
+    gait = params.gen.gait
+    t_push = [float(gait.t_start) + (s - 1) * float(gait.t_step) + push_time for s in push_steps]
+    if t_push[1] < t_push[0] + duration:
+        raise ValueError("the second push must start after the first one has ended")
+    pushes = [Push(np.deg2rad(direction_deg), imp, tp, duration) for imp, tp in zip(impulses, t_push)]
+    both = Push(*(jnp.asarray([getattr(p, f) for p in pushes], dtype) for f in Push._fields))
+    params = params._replace(push=both)
+    n_total = int(round((float(d.walk_duration(gait, len(feet))) + settle) / float(h.mj.opt.timestep)))
+    res, tr = jax.jit(lambda p, fs: W.rollout(h, p, fs, n_total, d0, record=True))(params, jnp.asarray(feet, dtype))
+    tr = jax.tree_util.tree_map(np.asarray, tr)
+    landed, _ = W.landed_footsteps(tr, gait, len(feet) - 1)
+    return params, feet, pushes, W.as_lip_result(res, feet, tr), tr, SimpleNamespace(feet=landed)
 
 
 def analyse(params, feet, pushes, res, tr, st, eps=1e-4):
@@ -101,7 +138,7 @@ def analyse(params, feet, pushes, res, tr, st, eps=1e-4):
                 t_adj=float(t[i_adj]), ankle_ds=ankle_ds)
 
 
-def draw(path, params, feet, pushes, res, tr, st, info):
+def draw(path, params, feet, pushes, res, tr, st, info, model="LIP"):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -194,7 +231,7 @@ def draw(path, params, feet, pushes, res, tr, st, info):
 
     note = "\n".join(textwrap.wrap(note.replace("\n", " "), 150))
     fig.text(0.5, 0.004, note, ha="center", va="bottom", fontsize=9, color="darkgreen" if ad["ankle_only"] else "darkred")
-    fig.suptitle(f"Two backward pushes while walking (LIP, step 0.15 m, T_SS/T_DS = {float(gait.t_ss)}/{float(gait.t_ds)} s): "
+    fig.suptitle(f"Two backward pushes while walking ({model}, step 0.15 m, T_SS/T_DS = {float(gait.t_ss)}/{float(gait.t_ds)} s): "
                  f"recovered = {bool(res.recovered)}, max DCM error {100 * float(res.max_xi_error):.1f} cm")
     fig.tight_layout(rect=(0, 0.045, 1, 1))
     fig.savefig(path, dpi=110)
@@ -208,13 +245,15 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, nargs=2, default=[3, 7], help="the steps whose single support is pushed")
     ap.add_argument("--push-time", type=float, default=0.2, help="push start into the single support [s]")
     ap.add_argument("--direction", type=float, default=180.0, help="push direction [deg], 0 forward, 180 backward")
+    ap.add_argument("--backend", choices=["lip", "mjx"], default="lip")
     a = ap.parse_args(argv)
-    params, feet, pushes, res, tr, st = run(push_steps=tuple(a.steps), push_time=a.push_time,
-                                            impulses=tuple(a.impulses), direction_deg=a.direction)
+    runner = run if a.backend == "lip" else run_mjx
+    params, feet, pushes, res, tr, st = runner(push_steps=tuple(a.steps), push_time=a.push_time,
+                                               impulses=tuple(a.impulses), direction_deg=a.direction)
     info = analyse(params, feet, pushes, res, tr, st)
     os.makedirs(a.out, exist_ok=True)
-    path = os.path.join(a.out, "fig4_two_pushes.png")
-    draw(path, params, feet, pushes, res, tr, st, info)
+    path = os.path.join(a.out, "fig4_two_pushes.png" if a.backend == "lip" else "fig4_two_pushes_mjx.png")
+    draw(path, params, feet, pushes, res, tr, st, info, model="LIP" if a.backend == "lip" else "MJX humanoid")
     for j, p in enumerate(info["pushes"]):
         st_txt = f"{p['stepping'][0]:.3f}-{p['stepping'][1]:.3f} s" if p["stepping"] else "none"
         print(f"push {j + 1}: {p['impulse']:.1f} N s at t = {p['t']:.2f} s (dir {a.direction:.0f} deg, 0.1 s): "

@@ -1,7 +1,9 @@
-"""Stumble recovery on the LIP (the paper's Fig. 6): a swing-foot disturbance that lands the
-left foot 10 cm ahead of its footstep, with and without the VRP adaptation of eq. (28).
+"""Stumble recovery (the paper's Fig. 6): a swing-foot disturbance that lands the left foot
+10 cm ahead of its footstep, with and without the VRP adaptation of eq. (28), on the LIP or
+on the walking MJX humanoid.
 
-    python -m experiments.fig6_stumble --out out/fig6
+    python -m experiments.fig6_stumble --out out/fig6                  # LIP
+    python -m experiments.fig6_stumble --backend mjx --out out/fig6    # MJX humanoid (CPU: ~3 min)
 
 Walk: ``straight_walk`` with right first stance, step length 0.15 m, T_SS/T_DS = 0.7/0.2 s.
 In that walk step i is a single support on p_i; odd steps stand on the right foot and
@@ -11,17 +13,22 @@ swing to p4): the swing foot is pushed ``--error`` m along +x between 0.25 and 0
 the single support, and lands displaced (a touchdown error).
 
 Both runs have the stepping strategy off (``stepping = 0``), to isolate stumble recovery;
-they differ only in ``GeneratorParams.stumble`` (1: eq. (28) on, 0: off). The fall
-criterion is the simulator's (``dcmjax.sim.lip``: CoM farther than 0.6 m from the support
-polygon, or DCM more than 0.5 m from the reference, or non-finite state; recovered = not
-fallen and DCM back within 5 cm of the reference at the end). Unless ``--no-search``, the
-touchdown error is also scanned to find the smallest one at which the run without the
-adaptation falls (or does not recover) while the adapted one recovers.
+they differ only in ``GeneratorParams.stumble`` (1: eqs. (27)/(28) on, 0: off). The fall
+criterion is the simulator's (LIP, ``dcmjax.sim.lip``: CoM farther than 0.6 m from the
+support polygon, or DCM more than 0.5 m from the reference, or non-finite state; MJX,
+``dcmjax.sim.mjx_humanoid.fall_detected``: pelvis below 0.6 m, torso tilt > 0.8 rad, a
+non-foot contact with the floor, or non-finite state); recovered = not fallen and DCM back
+within 5 cm of the reference at the end. Unless ``--no-search``, the touchdown error is
+also scanned (LIP: 0-40 cm by 1 cm; MJX: 0-30 cm by 2 cm) to find the smallest one at which
+the run without the adaptation falls (or does not recover) while the adapted one recovers.
 
 The disturbance is a ``dcmjax.sim.SwingDisturbance``: it displaces only the swing under
 way when it starts, so the foot lands with the offset and later swings are undisturbed.
+On the LIP it moves the swing foot itself; on the humanoid it offsets the path the swing
+PD tracks (as a force on the foot that the PD does not reject would), so the real foot
+lands off its footstep, and the measured swing error r - r_ref feeds eq. (28).
 
-Saves DIR/fig6_stumble.png.
+Saves DIR/fig6_stumble.png (LIP) or DIR/fig6_stumble_mjx.png.
 """
 
 from __future__ import annotations
@@ -32,26 +39,58 @@ import os
 import numpy as np
 
 
-def setup(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=8, step=3, d_start=0.25, d_dur=0.2):
+def setup(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=8, step=3, d_start=0.25, d_dur=0.2, backend="lip"):
     import dcmjax as d
 
-    gait = d.Gait(t_ss=t_ss, t_ds=t_ds)
-    feet = d.straight_walk(n_steps, step_length)
-    if feet[step, 1] >= 0 or feet[step + 1, 1] <= 0:
-        raise ValueError(f"step {step}: not a right stance with a left swing (p{step} = {feet[step]}, p{step + 1} = {feet[step + 1]})")
+    extra = {}
+    if backend == "lip":
+        gait = d.Gait(t_ss=t_ss, t_ds=t_ds)
+        feet = d.straight_walk(n_steps, step_length)
+        dt = 1e-3
+    elif backend == "mjx":
+        from dcmjax.sim import mjx_walk_tsc as W
+        from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+
+        h = Humanoid.load()
+        d0 = standing_data(h)
+        feet = W.walk_footsteps(h, n_steps, step_length, d0)
+        params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0), stepping=0.0)
+        gait = params.gen.gait
+        dt = float(h.mj.opt.timestep)
+        extra = dict(h=h, d0=d0, params=params)
+    else:
+        raise ValueError(f"backend: 'lip' or 'mjx', got {backend!r}")
+    mid = feet[:, 1].mean()
+    if feet[step, 1] >= mid or feet[step + 1, 1] <= mid:
+        raise ValueError(f"step: {step} is not a right stance with a left swing (p{step} = {feet[step]}, p{step + 1} = {feet[step + 1]})")
     t_ss0 = float(gait.t_start) + (step - 1) * float(gait.t_step)
     T = float(d.walk_duration(gait, len(feet))) + 2.0
-    return dict(gait=gait, feet=feet, step=step, t_ss0=t_ss0, t_td=t_ss0 + t_ss, d_start=t_ss0 + d_start,
-                d_dur=d_dur, n_ticks=int(round(T / 1e-3)))
+    return dict(backend=backend, gait=gait, feet=feet, step=step, t_ss0=t_ss0, t_td=t_ss0 + t_ss,
+                d_start=t_ss0 + d_start, d_dur=d_dur, n_ticks=int(round(T / dt)), **extra)
 
 
 def make_runner(cfg, record):
-    """jit(vmap) over (touchdown error along +x, stumble switch) of one LIP rollout, stepping off."""
+    """jit(vmap) over (touchdown error along +x, stumble switch) of one rollout, stepping
+    off; returns a :class:`dcmjax.sim.lip.RolloutResult` on both backends."""
     import jax
     import jax.numpy as jnp
 
     import dcmjax as d
     from dcmjax.sim import LipParams, Push, SwingDisturbance, lip_rollout
+
+    dist_of = lambda err: SwingDisturbance(jnp.stack([err, 0.0 * err]), cfg["d_start"], cfg["d_dur"])
+    if cfg["backend"] == "mjx":
+        from dcmjax.sim import mjx_walk_tsc as W
+
+        h, d0, params = cfg["h"], cfg["d0"], cfg["params"]
+        feet = jnp.asarray(cfg["feet"], d0.qpos.dtype)
+
+        def one(err, stumble):
+            p = params._replace(gen=params.gen._replace(stumble=stumble), swing_dist=dist_of(err))
+            res, tr = W.rollout(h, p, feet, cfg["n_ticks"], d0, record=record)
+            return W.as_lip_result(res, feet, tr)
+
+        return jax.jit(jax.vmap(one))
 
     gen = d.GeneratorParams(gait=cfg["gait"], foot=d.FootShape.rectangle(0.10, 0.06), stepping=0.0)
     feet = jnp.asarray(cfg["feet"], jnp.float32)
@@ -59,8 +98,7 @@ def make_runner(cfg, record):
 
     def one(err, stumble):
         p = LipParams(gen=gen._replace(stumble=stumble))
-        dist = SwingDisturbance(jnp.stack([err, 0.0 * err]), cfg["d_start"], cfg["d_dur"])
-        res, _ = lip_rollout(p, feet, no_push, cfg["n_ticks"], swing_dist=dist, record=record)
+        res, _ = lip_rollout(p, feet, no_push, cfg["n_ticks"], swing_dist=dist_of(err), record=record)
         return res
 
     return jax.jit(jax.vmap(one))
@@ -72,20 +110,23 @@ def main(argv=None):
     ap.add_argument("--error", type=float, default=0.10, help="touchdown error along +x [m]")
     ap.add_argument("--step", type=int, default=3, help="walking step whose (left) swing is disturbed (odd)")
     ap.add_argument("--no-search", action="store_true", help="skip the scan over touchdown errors")
+    ap.add_argument("--backend", choices=["lip", "mjx"], default="lip")
     a = ap.parse_args(argv)
 
     import jax.numpy as jnp
 
-    cfg = setup(step=a.step)
+    cfg = setup(step=a.step, backend=a.backend)
     feet = cfg["feet"]
     i = a.step
     print(f"walk: {len(feet) - 2} steps of 0.15 m, T_SS/T_DS = 0.7/0.2 s; step {i} stands on p{i} = {feet[i, :2]} "
           f"(right) and swings the left foot to p{i + 1} = {feet[i + 1, :2]}; touchdown at t = {cfg['t_td']:.2f} s")
 
     run = make_runner(cfg, record=False)
-    errs = np.round(np.arange(0.0, 0.401, 0.01), 3) if not a.no_search else np.array([a.error])
-    E = np.concatenate([errs, errs]).astype(np.float32)
-    S = np.concatenate([np.ones_like(errs), np.zeros_like(errs)]).astype(np.float32)
+    grid = np.arange(0.0, 0.401, 0.01) if a.backend == "lip" else np.arange(0.0, 0.301, 0.02)
+    errs = np.round(grid, 3) if not a.no_search else np.array([a.error])
+    fdt = np.float32 if a.backend == "lip" else cfg["d0"].qpos.dtype
+    E = np.concatenate([errs, errs]).astype(fdt)
+    S = np.concatenate([np.ones_like(errs), np.zeros_like(errs)]).astype(fdt)
     r = run(jnp.asarray(E), jnp.asarray(S))
     rec, tf = np.asarray(r.recovered), np.asarray(r.t_fall)
     chg = np.asarray(r.footstep_change)
@@ -96,12 +137,12 @@ def main(argv=None):
     if not a.no_search:
         print("touchdown error [cm]: recovered with eq. (28) / without (fall time after touchdown [s])")
         for e, on, off, t_on, t_off in zip(errs, ok_on, ok_off, tf[:k], tf[k:2 * k]):
-            if round(e * 100) % 5 == 0:
+            if round(e * 100) % (5 if a.backend == "lip" else 2) == 0:
                 f = lambda ok, t: "yes" if ok else (f"no (fell {t - cfg['t_td']:+.2f})" if np.isfinite(t) else "no (not fallen)")
                 print(f"  {100 * e:5.0f}  {f(on, t_on):>22s}  {f(off, t_off):>22s}")
         first_off = next((e for e, ok in zip(errs, ok_off) if not ok), None)
         first_on = next((e for e, ok in zip(errs, ok_on) if not ok), None)
-        print(f"smallest touchdown error (1 cm grid, 0..40 cm) that fails without eq. (28): "
+        print(f"smallest touchdown error ({100 * (errs[1] - errs[0]):.0f} cm grid, 0..{100 * errs[-1]:.0f} cm) that fails without eq. (28): "
               f"{'none' if first_off is None else f'{100 * first_off:.0f} cm'}; with eq. (28): "
               f"{'none' if first_on is None else f'{100 * first_on:.0f} cm'}")
         both = [e for e, on, off in zip(errs, ok_on, ok_off) if on and not off]
@@ -114,11 +155,11 @@ def main(argv=None):
         if not (ok_on[np.argmin(np.abs(errs - a.error))] and not ok_off[np.argmin(np.abs(errs - a.error))]) and both:
             show.append(min(both))
     runrec = make_runner(cfg, record=True)
-    E = np.repeat(np.asarray(show, np.float32), 2)
-    S = np.tile(np.array([1.0, 0.0], np.float32), len(show))
+    E = np.repeat(np.asarray(show, fdt), 2)
+    S = np.tile(np.array([1.0, 0.0], fdt), len(show))
     res = runrec(jnp.asarray(E), jnp.asarray(S))
     os.makedirs(a.out, exist_ok=True)
-    path = os.path.join(a.out, "fig6_stumble.png")
+    path = os.path.join(a.out, "fig6_stumble.png" if a.backend == "lip" else "fig6_stumble_mjx.png")
     draw(path, cfg, show, res)
     for j, (e, s) in enumerate(zip(E, S)):
         tr = res.trajectory
@@ -184,7 +225,8 @@ def draw(path, cfg, show, res):
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7, loc="upper left")
         axes[0, j].set_xlim(t_lo, t_hi)
-    fig.suptitle(f"Stumble recovery on the LIP (stepping off), T_SS/T_DS = 0.7/0.2 s, step 0.15 m:\nleft swing of step {i} "
+    model = "the LIP" if cfg["backend"] == "lip" else "the MJX humanoid"
+    fig.suptitle(f"Stumble recovery on {model} (stepping off), T_SS/T_DS = 0.7/0.2 s, step 0.15 m:\nleft swing of step {i} "
                  f"(to p{i + 1}) displaced along +x; dotted line: touchdown; red line: fall", fontsize=12)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

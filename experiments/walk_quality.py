@@ -42,21 +42,6 @@ def stand(h, seconds: float) -> dict:
                 pelvis_drift_cm=100 * abs(float(r.pelvis_height[0]) - z0))
 
 
-def landing_errors(tr, feet, gait, n_td: int) -> np.ndarray:
-    """|site - footstep| (m) of footsteps 2..n_td at the middle of the double support
-    after their touchdown (the footstep as the generator holds it then)."""
-    t = np.asarray(tr.t)
-    out = []
-    for k in range(2, n_td + 1):
-        t_mid = float(gait.t_start) + (k - 2) * float(gait.t_step) + float(gait.t_ss) + 0.5 * float(gait.t_ds)
-        j = int(np.searchsorted(t, t_mid))
-        if j >= len(t) or tr.fallen[j]:
-            break
-        site = np.asarray(tr.feet)[j, k % 2, :2]
-        out.append(np.linalg.norm(site - np.asarray(tr.footsteps)[j, k, :2]))
-    return np.asarray(out)
-
-
 def walk(h, steps: int, t_ss: float, t_ds: float) -> dict:
     import jax
 
@@ -66,16 +51,20 @@ def walk(h, steps: int, t_ss: float, t_ds: float) -> dict:
     d0 = W.initial_data(h)
     p = W.default_params(t_ss, t_ds, W.com_height_of(h, d0))
     dur = float(walk_duration(p.gen.gait, steps + 3)) + 1.0
-    n = int(round(dur / h.mj.opt.timestep))
+    n_ticks = int(round(dur / h.mj.opt.timestep))
     t0 = time.perf_counter()
-    res, tr, feet = W.walk_rollout(n, steps, 0.15, params=p, h=h)
+    res, tr, feet = W.walk_rollout(n_ticks, steps, 0.15, params=p, h=h)
     res = jax.block_until_ready(res)
     wall = time.perf_counter() - t0
     tr = jax.tree_util.tree_map(np.asarray, tr)
     ok = ~tr.fallen & (tr.kind != 0)  # walking phases (after the start phase), before any fall
     e_est = np.linalg.norm((tr.xi - tr.xi_ref)[ok, :2], axis=1)
     e_com = np.linalg.norm((tr.xi_com - tr.xi_ref)[ok, :2], axis=1)
-    land = landing_errors(tr, feet, p.gen.gait, steps + 1)
+    landed, tick = W.landed_footsteps(tr, p.gen.gait, steps + 1)
+    k = np.flatnonzero(tick[2:] >= 0) + 2
+    # vs the footstep the generator held then (the plan, moved by the stepping strategy)
+    land = np.linalg.norm(landed[k] - tr.footsteps[tick[k], k, :2], axis=1)
+    land = land[np.isfinite(land)]
     lim = np.maximum(np.abs(h.ctrl_lo), np.abs(h.ctrl_hi))
     return dict(steps=steps, t_ss=t_ss, t_ds=t_ds, step_length=0.15, simulated_s=dur, wall_s=wall,
                 fallen=bool(res.fallen), t_fall=float(res.t_fall),

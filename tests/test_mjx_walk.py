@@ -20,3 +20,46 @@ def test_short_walk_does_not_fall_and_huge_push_does(walker):
     assert r["max_footstep_change"][1] == 0.0  # stepping off: the footsteps never move
     assert r["max_footstep_change"][2] > 0.01  # a 10 N s backward push moves the next footstep
     assert not r["recovered"][3] and np.isfinite(r["t_fall"][3])  # 300 N s sideways: a fall
+
+
+@pytest.fixture(scope="module")
+def stumble_runs():
+    """Batch of 2 walks at T_SS/T_DS = 0.7/0.2 s, stepping off: the left swing of step 3 is
+    pushed 20 cm along +x (a touchdown error), with eqs. (27)/(28) on and off."""
+    import jax
+    import jax.numpy as jnp
+
+    from dcmjax.sim import mjx_walk_tsc as W
+    from dcmjax.sim.common import SwingDisturbance
+    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+
+    h = Humanoid.load()
+    d0 = standing_data(h)
+    feet = W.walk_footsteps(h, 6, 0.15, d0)
+    p0 = W.default_params(0.7, 0.2, W.com_height_of(h, d0), stepping=0.0)
+    gait = p0.gen.gait
+    t_ss = float(gait.t_start) + 2 * float(gait.t_step)  # single support of step 3 (right stance)
+    n_ticks = int(round((t_ss + 0.7 + 1.6) / float(h.mj.opt.timestep)))
+    dtype = d0.qpos.dtype
+
+    def one(stumble):
+        dist = SwingDisturbance(jnp.asarray([0.20, 0.0], dtype), t_ss + 0.25, 0.2)
+        p = p0._replace(gen=p0.gen._replace(stumble=stumble), swing_dist=dist)
+        res, tr = W.rollout(h, p, jnp.asarray(feet, dtype), n_ticks, d0, record=True)
+        return res, tr.swing_error, tr.t
+
+    res, swing_error, t = jax.jit(jax.vmap(one))(jnp.asarray([1.0, 0.0], dtype))
+    return jax.tree_util.tree_map(np.asarray, (res, swing_error, t)) + (feet, t_ss + 0.7)
+
+
+def test_touchdown_error_recovered_only_with_stumble_adaptation(stumble_runs):
+    res, swing_error, t, feet, t_td = stumble_runs
+    before = np.searchsorted(t[0], t_td) - 2  # the last single-support tick of the disturbed swing
+    # the measured swing error (what eq. (28) reads) shows the disturbance, in both runs
+    assert np.all(swing_error[:, before, 0] > 0.17), swing_error[:, before]
+    # eq. (27) on: the generator moved footstep 4 to where the foot landed; no fall
+    assert not res.fallen[0], res.t_fall
+    assert 0.17 < res.footsteps[0, 4, 0] - feet[4, 0] < 0.22
+    # off: the plan keeps the old footstep, its VRP lies behind the heel of the landed foot: a fall
+    assert res.fallen[1] and t_td < res.t_fall[1] < t_td + 1.6
+    np.testing.assert_allclose(res.footsteps[1], feet, atol=1e-6)

@@ -102,3 +102,13 @@ def test_non_finite_rollout_is_a_fall_and_leaves_others_alone(backend):
     assert not rec[1] and not rec[2]
     r1 = f(jnp.array([5.0, 5.0, 5.0], jnp.float32))
     np.testing.assert_array_equal(np.asarray(r.max_xi_error)[0], np.asarray(r1.max_xi_error)[0])
+
+
+def test_several_pushes_add_their_forces():
+    """A Push of (k,) fields is k pushes: the force at t is the sum of those acting then."""
+    pushes = [Push(0.3, 12.0, 0.5, 0.1), Push(2.0, 30.0, 0.55, 0.2), Push(-1.0, 5.0, 2.0, 0.05)]
+    both = Push(*(jnp.asarray([getattr(p, f) for p in pushes]) for f in Push._fields))
+    for t in np.linspace(0.0, 2.2, 45):
+        want = sum(np.asarray(p.force(t)) for p in pushes)
+        np.testing.assert_allclose(np.asarray(both.force(t)), want, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(pushes[1].force(0.6)), 150.0 * np.array([np.cos(2.0), np.sin(2.0)]))

@@ -16,6 +16,7 @@ class Push(NamedTuple):
 
     direction: angle in the xy-plane [rad], 0 = forward (+x), pi/2 = left (+y).
     impulse: |F| * duration [N s] (>= 0). start, duration: [s].
+    Fields may also be (k,) arrays: k pushes, whose forces add (the Fig. 4 experiments).
     """
 
     direction: float = 0.0
@@ -24,10 +25,11 @@ class Push(NamedTuple):
     duration: float = 0.1
 
     def force(self, t):
-        """Force (2,) [N] at time t."""
+        """Force (2,) [N] at time t (the sum over pushes when the fields are (k,))."""
         on = (t >= self.start) & (t < self.start + self.duration)
         mag = jnp.where(on, self.impulse / self.duration, 0.0)
-        return mag * jnp.stack([jnp.cos(self.direction), jnp.sin(self.direction)])
+        f = mag * jnp.stack([jnp.cos(self.direction), jnp.sin(self.direction)])
+        return f.reshape(2, -1).sum(axis=1)
 
 
 class SwingDisturbance(NamedTuple):

@@ -102,7 +102,7 @@ from .. import polygon
 from ..dcm import DOUBLE, SINGLE, START, STOP, phase_at, straight_walk, walk_duration
 from ..gait import FootShape, Gait
 from ..generator import GeneratorInputs, GeneratorParams, init_state, tick
-from .common import Push, swing_reference
+from .common import Push, SwingDisturbance, swing_reference
 from .mjx_humanoid import Humanoid, com_state, fall_detected, push_wrench, split_cop
 
 SOLE_L, SOLE_W = 0.19, 0.095
@@ -130,7 +130,9 @@ class TscParams(NamedTuple):
     tilt_max: float = 0.8
     moment_clip: float = 1.0  # 1: clip the pelvis moment so each foot's effective CoP stays on its sole
     sole_scale: float = 0.8  # ... shrunk by this factor about the sole centre
-    push: Push = Push(0.0, 0.0, -1.0, 0.1)  # world-frame push on the pelvis (none by default)
+    push: Push = Push(0.0, 0.0, -1.0, 0.1)  # world-frame push(es) on the pelvis (none by default)
+    # offset of the swing foot's tracked path (a stumble, Fig. 6); none by default
+    swing_dist: SwingDisturbance = SwingDisturbance()
 
 
 def default_params(t_ss=0.5, t_ds=0.1, com_height=None, stepping=1.0, stumble=0.0, k_xi=3.0, **kw) -> TscParams:
@@ -200,6 +202,15 @@ class TscTrace(NamedTuple):
     force: jnp.ndarray
     fallen: jnp.ndarray
     xi_com: jnp.ndarray  # DCM from the whole-body CoM velocity (for comparison)
+    # the generator's view, same names as dcmjax.sim.lip.Trace (the figure scripts read both)
+    vrp_ref: jnp.ndarray  # (3,)
+    footsteps: jnp.ndarray  # (n+1, 3) adjusted footsteps
+    index: jnp.ndarray
+    xi_error: jnp.ndarray  # (2,) eq. (11) split
+    xi_error_ankle: jnp.ndarray
+    xi_error_step: jnp.ndarray
+    swing: jnp.ndarray  # (3,) swing-foot site in single support (the stance foot's otherwise)
+    swing_error: jnp.ndarray  # (2,) r - r_ref fed to the generator
 
 
 class TscResult(NamedTuple):
@@ -211,6 +222,7 @@ class TscResult(NamedTuple):
     slip_max: jnp.ndarray  # max displacement of a foot within one support phase [m]
     final_step: jnp.ndarray  # phase step at the fall (or the end)
     footsteps: jnp.ndarray
+    final_xi_error: jnp.ndarray  # |xi - xi_ref| at the last tick [m] (inf after a fall)
 
 
 def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True):
@@ -221,6 +233,8 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
     footsteps = jnp.asarray(footsteps, dtype)
     n = footsteps.shape[0] - 1
     gp = params.gen
+    sd = params.swing_dist
+    dist_step = phase_at(gp.gait, n, sd.start).step  # only the swing under way at sd.start is disturbed
     gait = gp.gait
     b = gait.b
     dt = jnp.asarray(h.mj.opt.timestep, dtype)
@@ -242,7 +256,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         return j % 2
 
     def body(carry, k):
-        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff = carry
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _ = carry
         t = k * dt
         com, com_vel = com_state(h, d)
         v_est = params.vel_mix * d.qvel[:3] + (1.0 - params.vel_mix) * com_vel
@@ -291,14 +305,20 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         target = gst.footsteps[jnp.clip(i + 1, 0, n), :2]
         t_sw = params.sw_frac * gait.t_ss
         u = ph.local_time / t_sw
-        xy_ref = swing_reference(start_xy, target, ph.local_time, t_sw)
-        xy_ref1 = swing_reference(start_xy, target, ph.local_time + dt, t_sw)
+        xy_gen = swing_reference(start_xy, target, ph.local_time, t_sw)  # the generator's r_ref
+        # a stumble: the tracked path is offset (a force the swing PD does not reject), so the
+        # foot lands off its footstep and r - r_ref shows the offset
+        disturbed = (ph.step == dist_step) & (sd.start >= 0.0)
+        off = jnp.where(disturbed, sd.displacement(t), 0.0)
+        xy_ref = xy_gen + jnp.where(in_ss, off, 0.0)
+        xy_ref1 = swing_reference(start_xy, target, ph.local_time + dt, t_sw) + jnp.where(in_ss, sd.displacement(t + dt) * disturbed, 0.0)
         z_of = lambda uu: ground + params.lift * _lift(uu) - params.depth * jnp.clip(uu, 0.0, 1.0) ** 4
         z_ref, z_ref1 = z_of(u), z_of(u + dt / t_sw)
         p_ref = jnp.concatenate([xy_ref, z_ref[None]])
         v_ref = (jnp.concatenate([xy_ref1, z_ref1[None]]) - p_ref) / dt
         # landing foot in DS: the final swing target, PD fading out
-        p_land = jnp.concatenate([target, (ground - params.depth)[None]])
+        # (with eq. (27) on, the generator has already moved the footstep to where it landed)
+        p_land = jnp.concatenate([target + (1.0 - gp.stumble) * off, (ground - params.depth)[None]])
         blend = jnp.clip(1.0 - ph.local_time / jnp.maximum(params.t_blend, 1e-6), 0.0, 1.0)
         tau = jnp.zeros(12, dtype)
         q, qd = d.qpos[h.qadr], d.qvel[vadr]
@@ -359,18 +379,51 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         rec = None
         if record:
             tilt = jnp.arccos(jnp.clip(d.xmat[h.torso, 2, 2], -1.0, 1.0))
-            rec = TscTrace(t, com, xi, out.xi_ref, out.vrp_cmd, cop, sites, p_ref, out.step, out.kind, w,
-                           d.xpos[h.pelvis], tilt, tau, force, fallen, com + b * com_vel)
-        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff), rec
+            swing_ref = jnp.concatenate([xy_gen, z_ref[None]])
+            rec = TscTrace(t, com, xi, out.xi_ref, out.vrp_cmd, cop, sites, swing_ref, out.step, out.kind, w,
+                           d.xpos[h.pelvis], tilt, tau, force, fallen, com + b * com_vel, out.vrp_ref,
+                           out.footsteps, out.index, out.xi_error, out.xi_error_ankle, out.xi_error_step,
+                           sites[jnp.where(in_ss, swing_foot, stance_foot)], swing_err)
+        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err), rec
 
     f0 = d0.site_xpos[h.foot_sites][:, :2]
-    carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0)
+    carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0, zero)
     carry, trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
-    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _ = carry
+    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err = carry
     ph = phase_at(gait, n, jnp.minimum(t_fall, n_ticks * dt))
     res = TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
-                    gst.footsteps)
+                    gst.footsteps, jnp.where(fallen, inf, last_err))
     return res, trace
+
+
+def landed_footsteps(trace: TscTrace, gait: Gait, n: int):
+    """Where each footstep really landed: ``(xy (n+1, 2) [m], tick (n+1,))``, the foot's site
+    at the middle of the double support after its touchdown and that tick's index
+    (footsteps 0, 1: the start, tick 0; NaN / -1 when the walk fell or the run ended
+    before). ``trace``: one robot's NumPy trace."""
+    t = np.asarray(trace.t)
+    feet = np.asarray(trace.feet)
+    xy = np.full((n + 1, 2), np.nan)
+    tick = np.full(n + 1, -1)
+    xy[:2], tick[:2] = feet[0, :2, :2], 0
+    for k in range(2, n + 1):
+        t_mid = float(gait.t_start) + (k - 2) * float(gait.t_step) + float(gait.t_ss) + 0.5 * float(gait.t_ds)
+        j = int(np.searchsorted(t, t_mid))
+        if j >= len(t) or np.asarray(trace.fallen)[j]:
+            break
+        xy[k], tick[k] = feet[j, k % 2, :2], j
+    return xy, tick
+
+
+def as_lip_result(res: TscResult, footsteps, trace=None, xi_tol: float = 0.05):
+    """The outcome as a :class:`dcmjax.sim.lip.RolloutResult` (recovered = not fallen and
+    the final DCM error below ``xi_tol`` [m], as on the LIP), so that the figure scripts
+    read both simulators alike."""
+    from .lip import RolloutResult
+
+    change = jnp.linalg.norm(res.footsteps[..., :2] - jnp.asarray(footsteps)[..., :2], axis=-1)
+    recovered = ~res.fallen & (res.final_xi_error < xi_tol)
+    return RolloutResult(recovered, res.t_fall, res.xi_err_max, change, res.final_xi_error, trace)
 
 
 _CACHE: dict = {}
