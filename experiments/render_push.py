@@ -1,6 +1,15 @@
-"""Render one push on the full-body MJX standing humanoid: a strip of offscreen frames.
+"""Render one push on the full-body MJX humanoid, standing or walking: a strip of offscreen frames.
 
     python -m experiments.render_push --out out/render [--impulse 25] [--direction 180]
+    python -m experiments.render_push --walking --out out/render [--impulse 30] [--direction 180]
+
+``--walking``: the humanoid walks on the DCM generator (:mod:`dcmjax.sim.mjx_walk_tsc`,
+0.15 m steps, T_SS/T_DS from ``--t-ss``/``--t-ds``) and the push acts ``--push-time`` s into
+the single support of step 3 (right stance), as in the sweep; the camera follows the
+reference DCM xi_ref (white dashed line), each title gives the DCM error |xi - xi_ref|,
+and the footsteps the generator holds are drawn as flat boxes (planned: grey, adjusted
+by the stepping strategy: orange). Writes DIR/walk_push_strip.png (and walk_push.mp4).
+Without it:
 
 Simulates one push on the pelvis (dcmjax.sim.mjx_humanoid: the same controller, push
 wrench and fall check as ``rollout``, in a jitted ``lax.scan`` that also keeps qpos at
@@ -102,6 +111,32 @@ def simulate(impulse: float, direction_deg: float, push_start: float, duration: 
     return h, np.asarray(t, float), np.asarray(q, float), np.asarray(f), push
 
 
+def simulate_walking(impulse: float, direction_deg: float, push_time: float, duration: float, window: float,
+                     k_xi: float, t_ss: float, t_ds: float, n_steps: int = 8, push_step: int = 3):
+    """One push on the walking humanoid; returns (Humanoid, t, qpos, fallen, Push, xi_ref
+    (n, 3), xi (n, 3), footsteps (n, n_steps+2, 3), planned footsteps)."""
+    import jax
+    import jax.numpy as jnp
+
+    from dcmjax.sim import mjx_walk_tsc as W
+    from dcmjax.sim.common import Push, check_push_setting
+    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+
+    h = Humanoid.load()
+    d0 = standing_data(h)
+    feet = W.walk_footsteps(h, n_steps, 0.15, d0)
+    check_push_setting(feet, push_step, push_time, t_ss, duration, window)
+    params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0), k_xi=k_xi)
+    gait = params.gen.gait
+    t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time
+    push = Push(np.deg2rad(direction_deg), float(impulse), t_push, float(duration))
+    n_ticks = int(round((t_push + window) / float(h.mj.opt.timestep))) + 1
+    _, tr = jax.jit(lambda p, fs: W.rollout(h, p, fs, n_ticks, d0, record=True))(
+        params._replace(push=push), jnp.asarray(feet, d0.qpos.dtype))
+    tr = jax.tree_util.tree_map(np.asarray, tr)
+    return h, tr.t.astype(float), tr.qpos.astype(float), tr.fallen, push, tr.xi_ref, tr.xi, tr.footsteps, feet
+
+
 def _project(cam, points, size):
     """Pixel coordinates (n, 2) (column, row) of world points (n, 3) in a rendered frame."""
     hgt, wid = size
@@ -116,11 +151,27 @@ def _project(cam, points, size):
     return np.stack([0.5 * wid * (1 + x / half_w), 0.5 * hgt * (1 - y / half_h)], axis=1)
 
 
-def render_frames(h, qpos_list, times, push, size, azimuth, elevation, distance, lookat):
+def _add_box(scn, pos, yaw, half, rgba):
+    import mujoco
+
+    if scn.ngeom >= scn.maxgeom:
+        return
+    c, s = np.cos(yaw), np.sin(yaw)
+    mat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_BOX, np.asarray(half, float),
+                        np.asarray(pos, float), mat.ravel(), np.asarray(rgba, np.float32))
+    scn.ngeom += 1
+
+
+def render_frames(h, qpos_list, times, push, size, azimuth, elevation, distance, lookat, footsteps=None,
+                  planned=None):
     """Render one RGB frame (H, W, 3) per qpos; the push arrow is drawn while it acts.
 
-    Returns (frames, marks): marks[i] = pixel positions (4, 2) of the standing point on
-    the floor, the standing point at CoM height, the CoM, the CoM on the floor; and the
+    lookat: (3,) or one (3,) per frame (a following camera). footsteps: optional
+    (frames, n, 3) footsteps to draw as flat boxes (orange where they differ from
+    ``planned`` (n, 3), grey otherwise).
+    Returns (frames, marks): marks[i] = pixel positions (4, 2) of the look-at point on
+    the floor, the look-at point at CoM height, the CoM, the CoM on the floor; and the
     CoM world positions (n, 3)."""
     import mujoco
 
@@ -129,17 +180,24 @@ def render_frames(h, qpos_list, times, push, size, azimuth, elevation, distance,
     renderer = mujoco.Renderer(m, height=size[0], width=size[1])
     cam = mujoco.MjvCamera()
     cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.lookat[:] = lookat
     cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
     fdir = np.array([np.cos(push.direction), np.sin(push.direction), 0.0])
+    lookats = np.broadcast_to(np.asarray(lookat, float), (len(qpos_list), 3))
     frames, marks, coms = [], [], []
-    for q, t in zip(qpos_list, times):
+    for i, (q, t) in enumerate(zip(qpos_list, times)):
+        lookat = lookats[i]
+        cam.lookat[:] = lookat
         d.qpos[:] = q
         d.qvel[:] = 0.0
         mujoco.mj_forward(m, d)
         renderer.update_scene(d, camera=cam)
         scn = renderer.scene
-        if push.start <= t < push.start + push.duration and scn.ngeom < scn.maxgeom:
+        if footsteps is not None:
+            for f, f0 in zip(footsteps[i], planned):
+                moved = np.linalg.norm(f[:2] - f0[:2]) > 5e-3
+                _add_box(scn, (f[0], f[1], 0.001), f[2], (0.095, 0.0475, 0.001),
+                         (1.0, 0.55, 0.0, 0.8) if moved else (0.6, 0.6, 0.6, 0.6))
+        if push.start - 1e-4 <= t < push.start + push.duration - 1e-4 and scn.ngeom < scn.maxgeom:
             tip = d.xipos[h.pelvis]
             g = scn.geoms[scn.ngeom]
             mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
@@ -155,8 +213,9 @@ def render_frames(h, qpos_list, times, push, size, azimuth, elevation, distance,
     return frames, marks, np.array(coms)
 
 
-def save_strip(path, frames, marks, rel_times, offsets, title, fallen=None):
-    """Frames side by side; white dashed: standing point; orange: CoM and its floor point."""
+def save_strip(path, frames, marks, rel_times, captions, title, fallen=None):
+    """Frames side by side; white dashed: look-at point; orange: CoM and its floor point;
+    ``captions``: one line per frame under its time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -166,15 +225,14 @@ def save_strip(path, frames, marks, rel_times, offsets, title, fallen=None):
     hgt, wid = frames[0].shape[:2]
     fig, axes = plt.subplots(1, n, figsize=(1.9 * n, 1.9 * hgt / wid + 0.9), squeeze=False)
     fallen = np.zeros(n, bool) if fallen is None else fallen
-    for ax, img, mk, t, off, fell in zip(axes[0], frames, marks, rel_times, offsets, fallen):
+    for ax, img, mk, t, cap, fell in zip(axes[0], frames, marks, rel_times, captions, fallen):
         ax.imshow(img)
         ax.plot(mk[:2, 0], mk[:2, 1], color="white", ls="--", lw=1.0)
         ax.plot(mk[2:, 0], mk[2:, 1], color="tab:orange", lw=1.0)
         ax.plot(mk[2, 0], mk[2, 1], "o", color="tab:orange", ms=5, mec="k", mew=0.5)
         ax.set_xlim(0, wid)
         ax.set_ylim(hgt, 0)
-        ax.set_title(f"t = {t:+.2f} s" + (" (fallen, frozen)" if fell else "") + f"\nCoM {100 * off:+.1f} cm",
-                     fontsize=9)
+        ax.set_title(f"t = {t:+.2f} s" + (" (fallen, frozen)" if fell else "") + f"\n{cap}", fontsize=9)
         ax.axis("off")
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
@@ -197,6 +255,10 @@ def main(argv=None):
     ap.add_argument("--elevation", type=float, default=-10.0, help="camera elevation [deg]")
     ap.add_argument("--distance", type=float, default=3.0, help="camera distance [m]")
     ap.add_argument("--fps", type=int, default=30, help="video frame rate")
+    ap.add_argument("--walking", action="store_true", help="push the walking robot (DCM generator) instead")
+    ap.add_argument("--push-time", type=float, default=0.05, help="--walking: push start into the single support [s]")
+    ap.add_argument("--t-ss", type=float, default=0.5, help="--walking: T_SS [s]")
+    ap.add_argument("--t-ds", type=float, default=0.1, help="--walking: T_DS [s]")
     a = ap.parse_args(argv)
 
     backend = pick_gl_backend()
@@ -208,35 +270,52 @@ def main(argv=None):
         os.environ.setdefault("PYOPENGL_PLATFORM", backend)
     os.makedirs(a.out, exist_ok=True)
 
-    t_end = a.push_start + a.window + 1e-9
-    h, t, qpos, fallen, push = simulate(a.impulse, a.direction, a.push_start, a.push_duration, t_end, a.k_xi)
-    dt = float(h.mj.opt.timestep)
-    idx = lambda tt: int(np.clip(round(tt / dt), 0, len(t) - 1))
-    import mujoco
-
-    d = mujoco.MjData(h.mj)
-    d.qpos[:] = qpos[0]
-    mujoco.mj_forward(h.mj, d)
-    feet = d.site_xpos[h.foot_sites]
-    ref = np.array([feet[:, 0].mean(), feet[:, 1].mean(), 0.75])
     azimuth = (a.direction + 90.0) % 360.0 if a.azimuth is None else a.azimuth
-    view = dict(size=tuple(a.size), azimuth=azimuth, elevation=a.elevation, distance=a.distance, lookat=ref)
+    view = dict(size=tuple(a.size), azimuth=azimuth, elevation=a.elevation, distance=a.distance)
+    fdir = np.array([np.cos(np.deg2rad(a.direction)), np.sin(np.deg2rad(a.direction))])
+    if a.walking:
+        h, t, qpos, fallen, push, xi_ref, xi, steps, planned = simulate_walking(
+            a.impulse, a.direction, a.push_time, a.push_duration, a.window, a.k_xi, a.t_ss, a.t_ds)
+        t0 = float(push.start)
+        lookat = np.concatenate([xi_ref[:, :2], np.full((len(t), 1), 0.75)], axis=1)
+        extra = lambda ks: dict(lookat=lookat[ks], footsteps=steps[ks], planned=planned)
+        err = np.linalg.norm((xi - xi_ref)[:, :2], axis=1)
+        caption = lambda ks, coms: [f"DCM error {100 * e:.1f} cm" for e in err[ks]]
+        name, what = "walk_push", "walked on"
+        legend = "white dashed: reference DCM (camera follows it); orange: CoM; boxes: footsteps (orange: adjusted)"
+        where = f"{a.push_time:g} s into the right stance of step 3, T_SS/T_DS = {a.t_ss:g}/{a.t_ds:g} s"
+    else:
+        t_end = a.push_start + a.window + 1e-9
+        h, t, qpos, fallen, push = simulate(a.impulse, a.direction, a.push_start, a.push_duration, t_end, a.k_xi)
+        t0 = a.push_start
+        import mujoco
+
+        d = mujoco.MjData(h.mj)
+        d.qpos[:] = qpos[0]
+        mujoco.mj_forward(h.mj, d)
+        feet = d.site_xpos[h.foot_sites]
+        ref = np.array([feet[:, 0].mean(), feet[:, 1].mean(), 0.75])
+        extra = lambda ks: dict(lookat=ref)
+        # CoM displacement along the push [m]
+        caption = lambda ks, coms: [f"CoM {100 * o:+.1f} cm" for o in (coms[:, :2] - ref[:2]) @ fdir]
+        name, what = "push", "stood"
+        legend = "white dashed: standing point; orange: CoM (offset along the push below each time)"
+        where = "standing"
+    dt = float(t[1] - t[0])
+    idx = lambda tt: int(np.clip(round((tt - t[0]) / dt), 0, len(t) - 1))
 
     rel = np.linspace(0.0, a.window, a.frames)
-    ks = [idx(a.push_start + r) for r in rel]
-    frames, marks, coms = render_frames(h, qpos[ks], t[ks], push, **view)
-    fdir = np.array([np.cos(push.direction), np.sin(push.direction)])
-    offsets = (coms[:, :2] - ref[:2]) @ fdir  # CoM displacement along the push [m]
+    ks = [idx(t0 + r) for r in rel]
+    frames, marks, coms = render_frames(h, qpos[ks], t[ks], push, **view, **extra(ks))
     if fallen[-1]:
         k_fall = int(np.argmax(fallen))
-        outcome = f"fell at t = {t[k_fall] - a.push_start:+.2f} s"
+        outcome = f"fell at t = {t[k_fall] - t0:+.2f} s"
     else:
-        outcome = "stood"
-    title = (f"push {a.impulse:g} N s at {a.direction:g} deg ({a.push_duration:g} s on the pelvis, red arrow); "
-             f"{outcome}\nwhite dashed: standing point; orange: CoM (offset along the push below each time); "
-             f"MUJOCO_GL={backend}")
-    strip = os.path.join(a.out, "push_strip.png")
-    save_strip(strip, frames, marks, rel, offsets, title, fallen[ks])
+        outcome = what
+    title = (f"push {a.impulse:g} N s at {a.direction:g} deg ({a.push_duration:g} s on the pelvis, red arrow; {where}); "
+             f"{outcome}\n{legend}; MUJOCO_GL={backend}")
+    strip = os.path.join(a.out, f"{name}_strip.png")
+    save_strip(strip, frames, marks, rel, caption(ks, coms), title, fallen[ks])
     print(f"{outcome}; wrote {strip} (MUJOCO_GL={backend})")
 
     try:
@@ -244,10 +323,10 @@ def main(argv=None):
     except ImportError:
         print("no imageio-ffmpeg: skipping push.mp4")
         return 0
-    times = np.arange(0.0, t[-1] + 1e-9, 1.0 / a.fps)
+    times = np.arange(t[0], t[-1] + 1e-9, 1.0 / a.fps)
     ks = [idx(tt) for tt in times]
-    video, _, _ = render_frames(h, qpos[ks], t[ks], push, **view)
-    mp4 = os.path.join(a.out, "push.mp4")
+    video, _, _ = render_frames(h, qpos[ks], t[ks], push, **view, **extra(ks))
+    mp4 = os.path.join(a.out, f"{name}.mp4")
     warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)  # ffmpeg subprocess
     w = imageio_ffmpeg.write_frames(mp4, (a.size[1], a.size[0]), fps=a.fps, macro_block_size=1)
     w.send(None)

@@ -211,6 +211,7 @@ class TscTrace(NamedTuple):
     xi_error_step: jnp.ndarray
     swing: jnp.ndarray  # (3,) swing-foot site in single support (the stance foot's otherwise)
     swing_error: jnp.ndarray  # (2,) r - r_ref fed to the generator
+    qpos: jnp.ndarray  # (nq,) the state this tick's control saw (for rendering)
 
 
 class TscResult(NamedTuple):
@@ -383,7 +384,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
             rec = TscTrace(t, com, xi, out.xi_ref, out.vrp_cmd, cop, sites, swing_ref, out.step, out.kind, w,
                            d.xpos[h.pelvis], tilt, tau, force, fallen, com + b * com_vel, out.vrp_ref,
                            out.footsteps, out.index, out.xi_error, out.xi_error_ankle, out.xi_error_step,
-                           sites[jnp.where(in_ss, swing_foot, stance_foot)], swing_err)
+                           sites[jnp.where(in_ss, swing_foot, stance_foot)], swing_err, d.qpos)
         return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err), rec
 
     f0 = d0.site_xpos[h.foot_sites][:, :2]
