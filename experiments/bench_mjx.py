@@ -5,14 +5,21 @@ Prints, in one run:
     ``--steps`` physics steps) at each batch size;
   * steps/s of the production loop with the standing balance controller, push and fall
     detection in it (``dcmjax.sim.mjx_humanoid.rollout``), and the ratio controller/raw;
+  * steps/s of the whole walking loop: DCM generator (plan, push and stumble recovery,
+    eq. (10)) + task-space controller + push + fall detection, as the sweep runs it
+    (``MjxWalkSweepBackend``, ``--walk-settle`` s after the push), next to raw physics of
+    the same batch and number of steps measured right after it, and their ratio;
   * the CPU MuJoCo (C) physics-only baseline of the same model: ``mujoco.rollout.rollout``
     with ``os.cpu_count()`` threads (or a plain ``mj_step`` loop over threads if that
-    module is missing).
+    module is missing);
+  * unless ``--no-sweep``: the wall time of the Fig. 5 sweep on the walking humanoid,
+    24 directions x 2 strategies at 1 N s (``experiments.fig5_polar_sweep --backend mjx``),
+    compilation included (a fresh, empty compilation cache and output folder).
 Results go to ``--out`` as JSON. The device code is the same on CPU and GPU.
 
 Usage:
-    python -m experiments.bench_mjx                 # batches 1024, 4096, 16384 (meant for a GPU)
-    python -m experiments.bench_mjx --quick         # batches 2, 8 (CPU smoke run)
+    python -m experiments.bench_mjx                 # batches 1024, 4096, 16384 + the sweep (meant for a GPU)
+    python -m experiments.bench_mjx --quick         # batches 2, 8, no sweep (CPU smoke run)
 """
 
 from __future__ import annotations
@@ -70,6 +77,45 @@ def bench_mjx(h, batch: int, steps: int, repeats: int) -> dict:
     return r
 
 
+def bench_walk(batch: int, settle: float) -> dict:
+    """Walking loop (generator + controller) vs raw physics, same batch and step count."""
+    from mujoco import mjx
+
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
+
+    be = MjxWalkSweepBackend(settle=settle, chunk=batch)
+    s, d, j = np.ones(batch), np.linspace(0, 2 * np.pi, batch), np.full(batch, 10.0)
+    t0 = time.perf_counter()
+    be.evaluate(s, d, j)
+    t1 = time.perf_counter()
+    be.evaluate(s, d, j * 1.1)
+    t_walk = time.perf_counter() - t1
+    h, n = be.h, be.n_ticks
+    dB = jax.vmap(lambda _: be.d0)(jnp.arange(batch))
+    raw = jax.jit(jax.vmap(lambda d: jax.lax.fori_loop(0, n, lambda i, x: mjx.step(h.mx, x), d).qpos))
+    _, t_raw = _timed(raw, dB, repeats=1)
+    r = {"batch": batch, "steps": n, "walk_steps_per_s": batch * n / t_walk, "raw_steps_per_s": batch * n / t_raw,
+         "walk_first_call_s": t1 - t0}
+    r["ratio_walk_over_raw"] = r["walk_steps_per_s"] / r["raw_steps_per_s"]
+    return r
+
+
+def bench_sweep(directions: int = 24) -> dict:
+    """Wall time of the MJX Fig. 5 sweep (both strategies, 1 N s), compile included."""
+    import tempfile
+
+    from experiments import fig5_polar_sweep
+
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["DCMJAX_JAX_CACHE"] = os.path.join(tmp, "jax_cache")  # cold: nothing compiled yet
+        t0 = time.perf_counter()
+        doc = fig5_polar_sweep.main(["--backend", "mjx", "--directions", str(directions), "--out",
+                                     os.path.join(tmp, "fig5"), "--no-progress"])
+        wall = time.perf_counter() - t0
+    return {"directions": directions, "strategies": 2, "resolution_ns": 1.0, "wall_s": wall,
+            "max_push_ns": doc["max_push_ns"], "directions_deg": doc["directions_deg"]}
+
+
 def bench_mujoco_c(m, batch: int, steps: int) -> dict:
     """CPU MuJoCo physics-only steps/s (zero ctrl) from the ``stand`` keyframe."""
     import mujoco
@@ -117,6 +163,8 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=100, help="physics steps per scan")
     ap.add_argument("--repeats", type=int, default=2, help="timed calls after the first (best is kept)")
     ap.add_argument("--c-batch", type=int, default=None, help="rollouts for the CPU MuJoCo baseline")
+    ap.add_argument("--walk-settle", type=float, default=0.5, help="walking loop: simulated time after the push [s]")
+    ap.add_argument("--no-sweep", action="store_true", help="skip the timed Fig. 5 sweep")
     ap.add_argument("--out", default="out/bench_mjx.json")
     a = ap.parse_args(argv)
     batches = a.batches or ([2, 8] if a.quick else [1024, 4096, 16384])
@@ -138,15 +186,27 @@ def main(argv=None):
         print(f"batch {b:6d}: raw {r['raw_steps_per_s']:12.0f} steps/s | controller {r['ctrl_steps_per_s']:12.0f} "
               f"steps/s | ratio ctrl/raw {r['ratio_ctrl_over_raw']:.2f} | first calls {r['raw_first_call_s']:.1f} / "
               f"{r['ctrl_first_call_s']:.1f} s", flush=True)
+    walks = []
+    for b in batches:
+        w = bench_walk(b, a.walk_settle)
+        walks.append(w)
+        print(f"batch {b:6d}: walking loop {w['walk_steps_per_s']:12.0f} steps/s | raw {w['raw_steps_per_s']:12.0f} "
+              f"steps/s ({w['steps']} steps) | ratio walk/raw {w['ratio_walk_over_raw']:.2f} | first call "
+              f"{w['walk_first_call_s']:.1f} s", flush=True)
     c = bench_mujoco_c(h.mj, c_batch, a.steps)
     print(f"CPU MuJoCo (C), {c['method']}, {c['threads']} threads, batch {c_batch}: {c['steps_per_s']:.0f} steps/s")
     for r in rows:
         r["raw_over_mujoco_c"] = r["raw_steps_per_s"] / c["steps_per_s"]
     best = max(rows, key=lambda r: r["raw_steps_per_s"])
     print(f"best raw MJX / CPU MuJoCo: {best['raw_over_mujoco_c']:.2f} (batch {best['batch']})")
+    sweep = None
+    if not (a.quick or a.no_sweep):
+        sweep = bench_sweep()
+        print(f"Fig. 5 sweep on the walking humanoid, 24 directions x 2 strategies at 1 N s, compile included: "
+              f"{sweep['wall_s']:.1f} s")
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
     with open(a.out, "w") as f:
-        json.dump({"info": info, "mjx": rows, "mujoco_c": c}, f, indent=2)
+        json.dump({"info": info, "mjx": rows, "walking": walks, "mujoco_c": c, "sweep": sweep}, f, indent=2)
     print(f"wrote {a.out}")
 
 
