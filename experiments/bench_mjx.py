@@ -100,17 +100,21 @@ def bench_walk(batch: int, settle: float) -> dict:
     return r
 
 
-def bench_sweep(directions: int = 24) -> dict:
-    """Wall time of the MJX Fig. 5 sweep (both strategies, 1 N s), compile included."""
+def bench_sweep(directions: int = 24, out: str | None = None) -> dict:
+    """Wall time of the MJX Fig. 5 sweep (both strategies, 1 N s), compile included.
+    ``out``: keep the sweep's results there (it must not hold an earlier sweep)."""
     import tempfile
 
     from experiments import fig5_polar_sweep
 
     with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "fig5") if out is None else out
+        if os.path.exists(os.path.join(out, "cells.jsonl")):
+            raise ValueError(f"--sweep-out: {out} holds an earlier sweep (it would resume, not be timed)")
         os.environ["DCMJAX_JAX_CACHE"] = os.path.join(tmp, "jax_cache")  # cold: nothing compiled yet
         t0 = time.perf_counter()
-        doc = fig5_polar_sweep.main(["--backend", "mjx", "--directions", str(directions), "--out",
-                                     os.path.join(tmp, "fig5"), "--no-progress"])
+        doc = fig5_polar_sweep.main(["--backend", "mjx", "--directions", str(directions), "--out", out,
+                                     "--no-progress"])
         wall = time.perf_counter() - t0
     return {"directions": directions, "strategies": 2, "resolution_ns": 1.0, "wall_s": wall,
             "max_push_ns": doc["max_push_ns"], "directions_deg": doc["directions_deg"]}
@@ -165,6 +169,7 @@ def main(argv=None):
     ap.add_argument("--c-batch", type=int, default=None, help="rollouts for the CPU MuJoCo baseline")
     ap.add_argument("--walk-settle", type=float, default=0.5, help="walking loop: simulated time after the push [s]")
     ap.add_argument("--no-sweep", action="store_true", help="skip the timed Fig. 5 sweep")
+    ap.add_argument("--sweep-out", default=None, help="keep the timed sweep's results.json/csv/polar.png here")
     ap.add_argument("--out", default="out/bench_mjx.json")
     a = ap.parse_args(argv)
     batches = a.batches or ([2, 8] if a.quick else [1024, 4096, 16384])
@@ -201,7 +206,7 @@ def main(argv=None):
     print(f"best raw MJX / CPU MuJoCo: {best['raw_over_mujoco_c']:.2f} (batch {best['batch']})")
     sweep = None
     if not (a.quick or a.no_sweep):
-        sweep = bench_sweep()
+        sweep = bench_sweep(out=a.sweep_out)
         print(f"Fig. 5 sweep on the walking humanoid, 24 directions x 2 strategies at 1 N s, compile included: "
               f"{sweep['wall_s']:.1f} s")
     os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)

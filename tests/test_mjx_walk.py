@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 
 @pytest.fixture(scope="module")
@@ -63,3 +65,25 @@ def test_touchdown_error_recovered_only_with_stumble_adaptation(stumble_runs):
     # off: the plan keeps the old footstep, its VRP lies behind the heel of the landed foot: a fall
     assert res.fallen[1] and t_td < res.t_fall[1] < t_td + 1.6
     np.testing.assert_allclose(res.footsteps[1], feet, atol=1e-6)
+
+
+
+@given(com=st.tuples(*[st.floats(-1.0, 1.0)] * 2, st.floats(0.5, 1.3)), vz=st.floats(-2.0, 2.0),
+       cop=st.tuples(*[st.floats(-1.0, 1.0)] * 2), mu=st.floats(0.05, 1.5))
+def test_ground_force_is_the_lip_law_inside_the_friction_cone(com, vz, cop, mu):
+    from dcmjax.sim import mjx_walk_tsc as W
+
+    p = W.default_params()._replace(mu=mu)
+    com, cop = np.asarray(com), np.asarray(cop)
+    b, m, g, z0 = 0.3, 76.0, 9.81, 0.91
+    f = np.asarray(W.ground_force(com, vz, cop, z0, b, m, g, p))
+    assert np.all(np.isfinite(f)) and f[2] >= 0.0
+    lip_xy = m * (com[:2] - cop) / b**2
+    fz = max(m * (g + p.kz * (z0 - com[2]) - p.dz * vz), 0.0)
+    np.testing.assert_allclose(f[2], fz, rtol=1e-12, atol=1e-9)
+    if np.linalg.norm(lip_xy) <= mu * fz:
+        np.testing.assert_allclose(f[:2], lip_xy, rtol=1e-12, atol=1e-9)  # untouched inside the cone
+    else:  # on the cone, same direction
+        np.testing.assert_allclose(np.linalg.norm(f[:2]), mu * fz, rtol=1e-9, atol=1e-9)
+        assert f[:2] @ lip_xy >= 0.0
+        assert abs(f[0] * lip_xy[1] - f[1] * lip_xy[0]) <= 1e-9 * (1 + np.linalg.norm(lip_xy) ** 2)

@@ -59,6 +59,7 @@ Controller, every 2 ms physics step (reads the kinematics of the last forward pa
    both soles otherwise; soles from the measured foot sites) -> CoP p;
 3. total ground force F = m (a_xy, g + a_z), a_xy = (x - p) / b^2 (the LIP law: the
    force through the CoP points from the CoP to the CoM), a_z = kz (z0 - z) - dz v_z;
+   F_z >= 0 and F_xy scaled into the friction cone |F_xy| <= ``mu`` F_z;
 4. distribution: SS: all on the stance foot at p. Walking DS: the landing foot gets
    s = t / T_DS, the other 1 - s; each foot's CoP is c_f + r with the common r that
    makes the combined CoP equal to p, clipped to its sole. Start / stop: s from the
@@ -130,6 +131,7 @@ class TscParams(NamedTuple):
     tilt_max: float = 0.8
     moment_clip: float = 1.0  # 1: clip the pelvis moment so each foot's effective CoP stays on its sole
     sole_scale: float = 0.8  # ... shrunk by this factor about the sole centre
+    mu: float = 0.7  # friction used by the controller: |F_xy| <= mu F_z (the model's is 1.0)
     push: Push = Push(0.0, 0.0, -1.0, 0.1)  # world-frame push(es) on the pelvis (none by default)
     # offset of the swing foot's tracked path (a stumble, Fig. 6); none by default
     swing_dist: SwingDisturbance = SwingDisturbance()
@@ -166,6 +168,18 @@ def walk_footsteps(h: Humanoid, n_steps: int, step_length: float = 0.15, d0=None
     feet[:, 0] += sites[:, 0].mean()
     feet[:, 1] += sites[:, 1].mean()
     return feet
+
+
+def ground_force(com, com_vz, cop, z0, b, mass, g, params: TscParams):
+    """Total ground reaction force (3,) [N] the controller asks for, step 3 above.
+
+    LIP law F_xy = m (x - p) / b^2 through the CoP p (2,), height PD F_z = m (g + kz (z0 - z)
+    - dz v_z) with F_z >= 0; F_xy is scaled into the friction cone |F_xy| <= mu F_z, so a
+    saturated push gives up CoM acceleration rather than grip. com: (3,) [m]."""
+    f_z = jnp.maximum(mass * (g + params.kz * (z0 - com[2]) - params.dz * com_vz), 0.0)
+    f_xy = mass * (com[:2] - cop) / b**2
+    f_xy = f_xy * jnp.minimum(1.0, params.mu * f_z / jnp.maximum(polygon.safe_norm(f_xy), 1e-9))
+    return jnp.concatenate([f_xy, f_z[None]])
 
 
 def _vee_err(rmat):
@@ -281,10 +295,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         stance_poly = jnp.concatenate([st_c, jnp.broadcast_to(st_c[-1:], st_c.shape)])
         support = jnp.where(in_ss, stance_poly, hull)
         cop, _ = polygon.project(support, out.vrp_cmd[:2])
-        # total ground force
-        a_xy = (com[:2] - cop) / b**2
-        a_z = params.kz * (z0 - com[2]) - params.dz * v_est[2]
-        force = m_tot * jnp.concatenate([a_xy, (g + a_z)[None]])
+        force = ground_force(com, v_est[2], cop, z0, b, m_tot, g, params)
         # load split and per-foot CoPs
         w_l_cop, _, _ = split_cop(cop, sites[0, :2], sites[1, :2])
         new_foot = foot_of(ph.step + 1)  # in a walking DS: the foot that just landed
