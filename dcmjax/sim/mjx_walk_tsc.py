@@ -17,8 +17,13 @@ phases only, i.e. after the 1 s start phase):
   height 0.909-0.915 m. 6 steps: no fall, RMS 1.30 / max 2.92 cm (CoM-DCM 0.82 / 1.36
   cm), slip max 3.5 mm. Compile ~30 s, 14.6 s simulated in ~40-70 s on 2 shared cores.
 * with the generator's stumble input on (``--stumble 1``), 6 steps: no fall, RMS 1.19 /
-  max 2.70 cm (CoM-DCM 0.79 / 1.39), slip max 3.6 mm. T_SS/T_DS = 0.7/0.2 s, 6 steps: no
-  fall, RMS 1.04 / max 1.98 cm (CoM-DCM 0.92 / 1.56), slip max 2.0 mm.
+  max 2.70 cm (CoM-DCM 0.79 / 1.39), slip max 3.6 mm. T_SS/T_DS = 0.7/0.2 s, 20 steps
+  (``python -m experiments.walk_quality``): no fall, RMS 1.14 / max 1.98 cm (CoM-DCM 0.99 /
+  1.56), slip max 2.0 mm.
+* stumbles (``swing_dist``; ``experiments.fig6_stumble --backend mjx``, 0.7/0.2 s, stepping
+  off): with eqs. (27)/(28) every touchdown error up to 30 cm recovers, without them the
+  walk falls from 14 cm on; two 30 N s backward pushes (``experiments.fig4_two_pushes
+  --backend mjx``): recovered.
 * 0.20 m steps, 6 steps: no fall (RMS 1.65 / max 3.83 cm; the stepping strategy
   shortens the 2nd step by 5 cm, then ~0.19-0.20 m). 0.25 m planned: the generator's
   kinematic limit (max_dx 0.20) clips every step to 0.20 m; walks, no fall. Before
@@ -46,9 +51,9 @@ phases only, i.e. after the 1 s start phase):
   by the max_dy = 0.15 m limit. Lateral 15 N s ran only with ``moment_clip`` = 0:
   survived, slip max 9.4 cm. k_rot = 2500 on the 20-step walk: no fall, RMS 1.44 cm
   (CoM-DCM 0.85) but twice the slip jitter (path 20.8 cm, max 6.2 mm), so not default.
-* not done: turning, uneven ground, vmap batches (the rollout should vmap: all
-  parameters are traced leaves, untested), a contact-wrench-aware distribution (QP) or
-  a centroidal-momentum torso law, which the push failures point to.
+* not done: turning, uneven ground, a contact-wrench-aware distribution (QP) or a
+  centroidal-momentum torso law, which the push failures point to. (Batches: the sweep
+  and the tests ``vmap`` this rollout; all parameters are traced leaves.)
 
 Controller, every 2 ms physics step (reads the kinematics of the last forward pass):
 
