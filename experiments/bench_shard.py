@@ -6,7 +6,7 @@ devices; prints rollouts/s and the scaling efficiency (throughput / (n x through
 one device)), and checks the recovered flags equal the one-device run.
 
     python -m experiments.bench_shard --backend lip          # LIP walking sweep backend
-    python -m experiments.bench_shard --backend mjx          # full-body MJX humanoid
+    python -m experiments.bench_shard --backend mjx          # the walking MJX humanoid (MjxWalkSweepBackend)
     python -m experiments.bench_shard --quick                # small CPU smoke run
     XLA_FLAGS=--xla_force_host_platform_device_count=4 python -m experiments.bench_shard --quick
 """
@@ -18,7 +18,6 @@ import json
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from dcmjax import shard
@@ -48,14 +47,12 @@ def make_runner(backend: str, settle: float, batch: int):
         args = (b.params, *(np.asarray(a, b.dtype) for a in (st, dirs, imp)))
         axes = (None, 0, 0, 0)
         return (lambda mesh: shard.shard_batch(jax.vmap(b._one, in_axes=axes), mesh, in_axes=axes)), args
-    from dcmjax.sim.mjx_humanoid import MjxSweepBackend, rollout, standing_data
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
 
-    b = MjxSweepBackend(settle=settle, chunk=batch)
-    dtype = jnp.result_type(float)
-    params = jax.tree_util.tree_map(lambda a: np.asarray(a, dtype), b._batch(dirs, rng.uniform(0, 40, batch)))
-    d0 = standing_data(b.h)
-    fn = jax.vmap(lambda p: rollout(b.h, p, b.n_steps, d0)[0])
-    return (lambda mesh: shard.shard_batch(fn, mesh, in_axes=(0,))), (params,)
+    b = MjxWalkSweepBackend(settle=settle, chunk=batch)
+    dtype = b.d0.qpos.dtype
+    args = tuple(np.asarray(a, dtype) for a in (rng.integers(0, 2, batch), dirs, rng.uniform(0, 40, batch)))
+    return (lambda mesh: shard.shard_batch(jax.vmap(b._one), mesh, in_axes=(0, 0, 0))), args
 
 
 def main(argv=None):
@@ -85,7 +82,7 @@ def main(argv=None):
             t0 = time.perf_counter()
             out = jax.block_until_ready(f(*args))
             best = min(best, time.perf_counter() - t0)
-        rec = np.asarray(out.recovered)
+        rec = np.asarray(out.recovered) if hasattr(out, "recovered") else ~np.asarray(out.fallen)
         ref = rec if ref is None else ref
         rate = batch / best
         base = rows[0]["rollouts_per_s"] if rows else rate

@@ -7,7 +7,9 @@ push acts on the pelvis ``push_time`` s into the single support of the right-sta
 step ``push_step``, for ``duration`` s; each rollout runs ``settle`` s past the push
 start. A cell **recovers** when the robot has not fallen by then (pelvis height, torso
 tilt, a fall-pair contact or a non-finite state, see :mod:`dcmjax.sim.mjx_humanoid`).
-Batches are padded to powers of two (``lip.pad_size``) so a few compiled shapes serve all.
+Batches are padded to powers of two (``lip.pad_size``) so a few compiled shapes serve all,
+and sharded over ``mesh`` (default: all local devices, :mod:`dcmjax.shard`) as the LIP
+backend's are; on one device nothing changes.
 """
 
 from __future__ import annotations
@@ -22,7 +24,9 @@ from .lip import pad_size
 
 class MjxWalkSweepBackend:
     def __init__(self, n_steps: int = 10, push_step: int = 3, push_time: float = 0.05, duration: float = 0.1,
-                 settle: float = 3.0, chunk: int = 1024, t_ss: float = 0.5, t_ds: float = 0.1, k_xi: float = 3.0):
+                 settle: float = 3.0, chunk: int = 1024, t_ss: float = 0.5, t_ds: float = 0.1, k_xi: float = 3.0,
+                 mesh=None):
+        from .. import shard
         from . import mjx_walk_tsc as W
         from .mjx_humanoid import Humanoid, standing_data
 
@@ -40,7 +44,7 @@ class MjxWalkSweepBackend:
         self.duration = duration
         self.feet = jnp.asarray(feet, self.d0.qpos.dtype)
         self.chunk = int(chunk)
-        self._run = jax.jit(jax.vmap(self._one))
+        self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0))
         self._W = W
 
     def _one(self, stepping, direction, impulse):
@@ -51,6 +55,8 @@ class MjxWalkSweepBackend:
         return res
 
     def evaluate(self, stepping, directions, impulses) -> dict:
+        from .. import shard
+
         dtype = self.d0.qpos.dtype
         feet = np.asarray(self.feet)[None, :, :2]
 
@@ -61,7 +67,7 @@ class MjxWalkSweepBackend:
             return {"recovered": ~np.asarray(r.fallen)[:k], "t_fall": np.asarray(r.t_fall)[:k] - self.t_push,
                     "max_xi_error": np.asarray(r.xi_err_max)[:k], "max_footstep_change": change.max(axis=1)[:k]}
 
-        size = lambda k: pad_size(k, self.chunk, smallest=16)
+        size = lambda k: shard.round_up(pad_size(k, self.chunk, smallest=16), self._run.n_devices)
         return evaluate_in_chunks(run_chunk, (stepping, directions, impulses), self.chunk, size)
 
     @classmethod
