@@ -23,6 +23,26 @@ import os
 import numpy as np
 
 
+def make_pushes(gait, feet, push_steps, push_time, impulses, direction_deg, duration, settle):
+    """One ``Push`` per entry of ``push_steps``, ``push_time`` s into that step's single
+    support; ValueError (naming the field) unless each lies in a right-stance single
+    support of ``feet`` and the second starts after the first has ended."""
+    from dcmjax.sim import Push
+    from dcmjax.sim.common import check_push_setting
+
+    if len(push_steps) != 2 or len(impulses) != 2:
+        raise ValueError(f"steps, impulses: two of each, got {list(push_steps)} and {list(impulses)}")
+    for s in push_steps:
+        try:
+            check_push_setting(feet, s, push_time, float(gait.t_ss), duration, settle)
+        except ValueError as e:
+            raise ValueError(f"steps {list(push_steps)}: {e}") from None
+    t_push = [float(gait.t_start) + (s - 1) * float(gait.t_step) + push_time for s in push_steps]
+    if t_push[1] < t_push[0] + duration:
+        raise ValueError("steps: the second push must start after the first one has ended")
+    return [Push(np.deg2rad(direction_deg), imp, tp, duration) for imp, tp in zip(impulses, t_push)]
+
+
 def run(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7), push_time=0.2,
         impulses=(30.0, 30.0), direction_deg=180.0, duration=0.1, settle=1.5):
     """Returns (params, feet, pushes, res, trace, final state); ``trace`` is the Trace of
@@ -37,12 +57,9 @@ def run(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7), pus
     params = LipParams(gen=d.GeneratorParams(gait=gait, foot=d.FootShape.rectangle(0.10, 0.06)))
     feet = jnp.asarray(d.straight_walk(n_steps, step_length))
     dt = float(params.dt)
-    t_push = [float(gait.t_start) + (s - 1) * float(gait.t_step) + push_time for s in push_steps]
-    if t_push[1] < t_push[0] + duration:
-        raise ValueError("the second push must start after the first one has ended")
-    pushes = [Push(np.deg2rad(direction_deg), imp, tp, duration) for imp, tp in zip(impulses, t_push)]
+    pushes = make_pushes(gait, np.asarray(feet), push_steps, push_time, impulses, direction_deg, duration, settle)
     n_total = int(round((float(d.walk_duration(gait, len(feet))) + settle) / dt))
-    k2 = int(round(t_push[1] / dt))
+    k2 = int(round(float(pushes[1].start) / dt))
 
     @jax.jit
     def both():
@@ -78,10 +95,7 @@ def run_mjx(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7),
     feet = W.walk_footsteps(h, n_steps, step_length, d0)
     params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0))
     gait = params.gen.gait
-    t_push = [float(gait.t_start) + (s - 1) * float(gait.t_step) + push_time for s in push_steps]
-    if t_push[1] < t_push[0] + duration:
-        raise ValueError("the second push must start after the first one has ended")
-    pushes = [Push(np.deg2rad(direction_deg), imp, tp, duration) for imp, tp in zip(impulses, t_push)]
+    pushes = make_pushes(gait, np.asarray(feet), push_steps, push_time, impulses, direction_deg, duration, settle)
     both = Push(*(jnp.asarray([getattr(p, f) for p in pushes], dtype) for f in Push._fields))
     params = params._replace(push=both)
     n_total = int(round((float(d.walk_duration(gait, len(feet))) + settle) / float(h.mj.opt.timestep)))
@@ -248,8 +262,11 @@ def main(argv=None):
     ap.add_argument("--backend", choices=["lip", "mjx"], default="lip")
     a = ap.parse_args(argv)
     runner = run if a.backend == "lip" else run_mjx
-    params, feet, pushes, res, tr, st = runner(push_steps=tuple(a.steps), push_time=a.push_time,
-                                               impulses=tuple(a.impulses), direction_deg=a.direction)
+    try:
+        params, feet, pushes, res, tr, st = runner(push_steps=tuple(a.steps), push_time=a.push_time,
+                                                   impulses=tuple(a.impulses), direction_deg=a.direction)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}")
     info = analyse(params, feet, pushes, res, tr, st)
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "fig4_two_pushes.png" if a.backend == "lip" else "fig4_two_pushes_mjx.png")
