@@ -3,7 +3,11 @@
 A backend evaluates a batch of cells (strategy, direction, impulse) and says which
 recovered. The sweep
 
-1. evaluates a coarse impulse grid 0, c, 2c, ... per (strategy, direction);
+1. evaluates a coarse impulse grid 0, c, 2c, ... per (strategy, direction): all levels in
+   one batched pass, or, with ``coarse_group = g > 0``, g levels a pass from 0 upward,
+   each pass only for the (strategy, direction) pairs without a failure yet. Only the
+   levels up to the first failure decide step 2, so the result is the same; g > 0 saves
+   rollouts (on a CPU, time), one pass for all saves calls (on a GPU, time);
 2. takes, per (strategy, direction), the last impulse of the unbroken run of recoveries
    from 0 and the first failure after it, and bisects that bracket down to
    ``resolution`` (every bisection pass is one batched call over all brackets);
@@ -40,6 +44,7 @@ class SweepConfig:
     resolution: float = 1.0
     strategies: tuple = ("ankle", "ankle+step")
     chunk: int = 4096
+    coarse_group: int = 0  # 0: every coarse level in one pass; g > 0: g levels a pass (same result)
 
     def validate(self) -> "SweepConfig":
         if int(self.directions) < 1:
@@ -56,6 +61,8 @@ class SweepConfig:
             raise ValueError(f"strategies: each must be one of {sorted(STRATEGIES)}, got {self.strategies}")
         if int(self.chunk) < 1:
             raise ValueError(f"chunk: must be >= 1, got {self.chunk}")
+        if int(self.coarse_group) < 0:
+            raise ValueError(f"coarse_group: must be >= 0, got {self.coarse_group}")
         return self
 
     def directions_deg(self) -> np.ndarray:
@@ -157,21 +164,29 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
     coarse = cfg.coarse_impulses()
     fp = {"config": dataclasses.asdict(cfg), **(fingerprint or {})}
     fp["config"].pop("chunk")
+    fp["config"].pop("coarse_group")  # how the cells are batched, not which results they give
     store = CellStore(os.path.join(out_dir, "cells.jsonl") if out_dir else None, fp)
     n_bisect = max(0, math.ceil(math.log2(cfg.coarse_step / cfg.resolution) - 1e-9))
     total = len(cfg.strategies) * len(dirs) * (len(coarse) + n_bisect)
     bar = progress_factory(total) if progress_factory else None
     upd = bar.update if bar else None
 
-    cells = [(s, d, j) for s in cfg.strategies for d in dirs for j in coarse]
-    evaluate(store, cells, backend, cfg.chunk, upd)
+    group = int(cfg.coarse_group) or len(coarse)
+    pending = [(s, d) for s in cfg.strategies for d in dirs]
+    for start in range(0, len(coarse), group):
+        levels = coarse[start : start + group]
+        evaluate(store, [(s, d, j) for s, d in pending for j in levels], backend, cfg.chunk, upd)
+        pending = [(s, d) for s, d in pending if all(store.recovered(s, d, j) for j in levels)]
+        if not pending:
+            break
     lo, hi = {}, {}
     for s in cfg.strategies:
         for d in dirs:
-            ok = [store.recovered(s, d, j) for j in coarse]
-            k = ok.index(False) if False in ok else len(ok)
+            k = 0  # the first failing coarse level (every level below it was evaluated)
+            while k < len(coarse) and store.recovered(s, d, coarse[k]):
+                k += 1
             lo[(s, d)] = coarse[k - 1] if k > 0 else 0.0
-            hi[(s, d)] = coarse[k] if k < len(ok) else None
+            hi[(s, d)] = coarse[k] if k < len(coarse) else None
             if k == 0:  # even a zero push fails: nothing is recoverable
                 lo[(s, d)], hi[(s, d)] = 0.0, 0.0
     for _ in range(n_bisect):
@@ -186,6 +201,8 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
             else:
                 hi[(s, d)] = m
     if bar:
+        if hasattr(bar, "total") and hasattr(bar, "n"):
+            bar.total = bar.n  # the total was an upper bound (coarse levels past a failure are skipped)
         bar.close()
     out = {"directions_deg": dirs}
     for s in cfg.strategies:

@@ -67,7 +67,7 @@ def _cache_entries(path):
     return sum(len(files) for _, _, files in os.walk(path))
 
 
-def time_sweep(directions: int, cache_dir: str, out_root: str, label: str):
+def time_sweep(directions: int, cache_dir: str, out_root: str, label: str, extra=()):
     """Run the Fig. 5 sweep in-process; returns (wall seconds, returned doc, captured stdout)."""
     from experiments import fig5_polar_sweep
 
@@ -75,7 +75,7 @@ def time_sweep(directions: int, cache_dir: str, out_root: str, label: str):
     buf = io.StringIO()
     t0 = time.perf_counter()
     with contextlib.redirect_stdout(buf):
-        doc = fig5_polar_sweep.main(["--directions", str(directions), "--out", out, "--no-progress"])
+        doc = fig5_polar_sweep.main(["--directions", str(directions), "--out", out, "--no-progress", *extra])
     wall = time.perf_counter() - t0
     return wall, doc, buf.getvalue()
 
@@ -181,6 +181,16 @@ def main(argv=None):
         print(f"  warm (same cache folder):       {wall_warm:6.1f} s  ({_cache_entries(cache)} cache files)")
         same = doc["max_push_ns"] == doc2["max_push_ns"]
         print(f"  both runs give the same limits: {same}")
+        # the batching before coarse passes and split batches, warm, alternating with the default
+        old = ("--coarse-group", "0", "--pad-batches")
+        time_sweep(directions, cache, root, "old0", old)  # compiles its (padded) shapes once
+        w_new, w_old = [], []
+        for r in range(2):
+            w_old.append(time_sweep(directions, cache, root, f"old{r + 1}", old)[0])
+            t_new, doc3, _ = time_sweep(directions, cache, root, f"new{r + 1}")
+            w_new.append(t_new)
+        print(f"  warm, alternating: default {min(w_new):.1f} s vs one coarse pass + padded batches "
+              f"{min(w_old):.1f} s: ratio {min(w_new) / min(w_old):.2f}; same limits: {doc3['max_push_ns'] == doc['max_push_ns']}")
         tag = "" if directions == 36 else f"  (only {directions} directions: not the goal's sweep)"
         print(f"  goal {GOAL_SWEEP_S:.0f} s on 2 cores: cold {wall_cold / GOAL_SWEEP_S:.1f}x, "
               f"warm {wall_warm / GOAL_SWEEP_S:.1f}x the goal{tag}")

@@ -26,6 +26,10 @@ def parse(argv=None):
     ap.add_argument("--max-impulse", type=float, default=80.0, help="largest impulse tried [N s]")
     ap.add_argument("--strategies", default="ankle,ankle+step", help="comma list of: ankle, ankle+step")
     ap.add_argument("--chunk", type=int, default=2048, help="rollouts per batched call")
+    ap.add_argument("--coarse-group", type=int, default=None,
+                    help="coarse levels per pass, 0 = all in one pass (same result; default: 4 on a CPU, 0 otherwise)")
+    ap.add_argument("--pad-batches", action="store_true",
+                    help="pad each batch up to one power of two (the GPU default) instead of cutting it into several")
     ap.add_argument("--settle", type=float, default=3.0, help="simulated time after the push start [s]")
     ap.add_argument("--push-step", type=int, default=3, help="index of the right-stance step pushed (odd)")
     ap.add_argument("--push-time", type=float, default=0.05, help="push start into the single support [s]")
@@ -68,8 +72,12 @@ def main(argv=None):
     from dcmjax.sweep import SweepConfig, run_sweep, write_results
 
     strategies = tuple(s.strip() for s in a.strategies.split(",") if s.strip())
+    if a.coarse_group is None:
+        import jax
+
+        a.coarse_group = 4 if jax.default_backend() == "cpu" else 0
     cfg = SweepConfig(directions=a.directions, max_impulse=a.max_impulse, coarse_step=a.coarse_step,
-                      resolution=a.resolution, strategies=strategies, chunk=a.chunk)
+                      resolution=a.resolution, strategies=strategies, chunk=a.chunk, coarse_group=a.coarse_group)
     try:
         cfg.validate()
         if a.settle <= a.push_duration:
@@ -84,7 +92,7 @@ def main(argv=None):
         params = lip_params_from_args(a)
         try:
             backend = LipSweepBackend(params, push_step=a.push_step, push_time=a.push_time, duration=a.push_duration,
-                                      settle=a.settle, chunk=a.chunk)
+                                      settle=a.settle, chunk=a.chunk, split_batches=False if a.pad_batches else None)
         except ValueError as e:
             sys.exit(f"error: {e}")
     else:
@@ -101,7 +109,7 @@ def main(argv=None):
         from tqdm import tqdm
 
         progress = lambda total: tqdm(total=total, desc=f"{a.backend} sweep", unit="rollout", smoothing=0.1)
-    extra = {k: v for k, v in vars(a).items() if k not in ("out", "no_progress", "chunk")}
+    extra = {k: v for k, v in vars(a).items() if k not in ("out", "no_progress", "chunk", "coarse_group", "pad_batches")}
     extra["virtual_foot"] = list(a.virtual_foot)
     res = run_sweep(cfg, backend, a.out, progress, fingerprint={"backend_config": extra})
     # the LIP capturability bound is for a walking robot pushed in single support

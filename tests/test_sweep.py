@@ -112,3 +112,39 @@ def test_several_pushes_add_their_forces():
         want = sum(np.asarray(p.force(t)) for p in pushes)
         np.testing.assert_allclose(np.asarray(both.force(t)), want, atol=1e-12)
     np.testing.assert_allclose(np.asarray(pushes[1].force(0.6)), 150.0 * np.array([np.cos(2.0), np.sin(2.0)]))
+
+
+def test_coarse_levels_in_passes_give_the_same_sweep_with_fewer_rollouts(swept, backend):
+    """coarse_group > 0 skips the coarse levels above each pair's first failure: the same
+    numbers, fewer cells (the fingerprint ignores it, so both share a resume file)."""
+    res, _ = swept
+    for g in (1, 3):
+        res_g = run_sweep(SweepConfig(**{**CFG.__dict__, "coarse_group": g}), backend)
+        for s in CFG.strategies:
+            np.testing.assert_array_equal(res_g[s], res[s])
+            np.testing.assert_array_equal(res_g[s + ":saturated"], res[s + ":saturated"])
+        assert len(res_g["cells"]) < len(res["cells"])
+        assert set(res_g["cells"]) <= set(res["cells"])
+    with pytest.raises(ValueError, match="coarse_group"):
+        SweepConfig(coarse_group=-1).validate()
+
+
+def test_split_batches_cover_every_cell_once_in_order():
+    from dcmjax.sim.common import evaluate_in_chunks, split_pow2
+
+    assert split_pow2(792, 64) == [512, 256, 24]
+    assert split_pow2(64, 64) == [64] and split_pow2(63, 64) == [63] and split_pow2(0, 64) == []
+    calls = []
+
+    def run_chunk(a, b, k):
+        calls.append(len(a))
+        return {"sum": (a + b)[:k], "k": np.full(k, k)}
+
+    a, b = np.arange(1000.0), np.arange(1000.0) * 10
+    size = lambda k: max(64, 1 << (k - 1).bit_length())
+    for split in (0, 64):
+        calls.clear()
+        out = evaluate_in_chunks(run_chunk, (a, b), 600, size, split)
+        np.testing.assert_array_equal(out["sum"], a + b)
+        padded = sum(calls)
+        assert padded == (1024 + 512 if split == 0 else 512 + 64 + 64 + 256 + 128 + 64), calls

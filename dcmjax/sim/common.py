@@ -95,19 +95,36 @@ def check_push_setting(feet, push_step: int, push_time: float, t_ss: float, dura
         raise ValueError(f"settle: must exceed the push duration {duration}, got {settle}")
 
 
-def evaluate_in_chunks(run_chunk, columns, chunk: int, size) -> dict:
+def split_pow2(k: int, smallest: int) -> list:
+    """``k`` as descending powers of two >= ``smallest``, plus a remainder < ``smallest``
+    (e.g. 792, 64 -> [512, 256, 24]): batches of these sizes need little padding and
+    reuse a few compiled shapes."""
+    out = []
+    while k >= smallest:
+        p = 1 << (int(k).bit_length() - 1)
+        out.append(p)
+        k -= p
+    return out + ([k] if k else [])
+
+
+def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> dict:
     """Evaluate a batch of cells ``chunk`` at a time for a sweep backend.
 
     columns: (B,) arrays (e.g. stepping, directions, impulses); each chunk of k cells is
     zero-padded to ``size(k)`` rows (so a few compiled shapes serve every call) and passed
-    as ``run_chunk(*padded, k=k)``, which returns a dict of (k,) NumPy arrays. Returns the
-    dict of (B,) arrays.
+    as ``run_chunk(*padded, k=k)``, which returns a dict of (k,) NumPy arrays. With
+    ``split = s > 0`` a chunk is first cut by :func:`split_pow2` (pieces >= s), so less
+    is padded, at the price of more calls: the better choice where the work, not the
+    call, costs (a CPU). Returns the dict of (B,) arrays.
     """
     m = len(columns[0])
     parts = []
     for s in range(0, m, chunk):
-        k = min(m, s + chunk) - s
-        n = size(k)
-        padded = [np.concatenate([np.asarray(c, float)[s : s + k], np.zeros(n - k)]) for c in columns]
-        parts.append(run_chunk(*padded, k=k))
+        c = min(m, s + chunk) - s
+        lo = s
+        for k in split_pow2(c, split) if split else [c]:
+            n = size(k)
+            padded = [np.concatenate([np.asarray(col, float)[lo : lo + k], np.zeros(n - k)]) for col in columns]
+            parts.append(run_chunk(*padded, k=k))
+            lo += k
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}

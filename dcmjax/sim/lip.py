@@ -238,11 +238,13 @@ class LipSweepBackend:
     from it. Batches are padded to ``chunk`` so one compiled function serves them all.
     Each batch is sharded over ``mesh`` (default: all local devices, see
     :mod:`dcmjax.shard`); pad sizes are rounded up to a multiple of the device count.
+    ``split_batches`` (default: on a CPU) cuts each batch into power-of-two pieces
+    (:func:`dcmjax.sim.common.split_pow2`) instead of padding it up to one.
     """
 
     def __init__(self, params: LipParams | None = None, n_steps: int = 10, step_length: float = 0.15,
                  push_step: int = 3, push_time: float = 0.05, duration: float = 0.1, settle: float = 3.0,
-                 chunk: int = 4096, dtype=None, mesh=None):
+                 chunk: int = 4096, dtype=None, mesh=None, split_batches: bool | None = None):
         import numpy as np
 
         from ..dcm import straight_walk
@@ -259,6 +261,8 @@ class LipSweepBackend:
         self.duration = duration
         self.feet = jnp.asarray(feet, dtype)
         self.chunk = int(chunk)
+        # on a CPU the work, not the call, costs: cut batches into powers of two, pad less
+        self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
         self.dtype = dtype
         self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)
         no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
@@ -288,4 +292,5 @@ class LipSweepBackend:
                     "max_footstep_change": np.asarray(r.footstep_change).max(axis=1)[:k]}
 
         size = lambda k: shard.round_up(pad_size(k, self.chunk), self._run.n_devices)
-        return evaluate_in_chunks(run_chunk, (stepping, directions, impulses), self.chunk, size)
+        split = 64 if self.split_batches else 0
+        return evaluate_in_chunks(run_chunk, (stepping, directions, impulses), self.chunk, size, split)

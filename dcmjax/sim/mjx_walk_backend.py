@@ -25,7 +25,7 @@ from .lip import pad_size
 class MjxWalkSweepBackend:
     def __init__(self, n_steps: int = 10, push_step: int = 3, push_time: float = 0.05, duration: float = 0.1,
                  settle: float = 3.0, chunk: int = 1024, t_ss: float = 0.5, t_ds: float = 0.1, k_xi: float = 3.0,
-                 mesh=None):
+                 mesh=None, split_batches: bool | None = None):
         from .. import shard
         from . import mjx_walk_tsc as W
         from .mjx_humanoid import Humanoid, standing_data
@@ -44,6 +44,7 @@ class MjxWalkSweepBackend:
         self.duration = duration
         self.feet = jnp.asarray(feet, self.d0.qpos.dtype)
         self.chunk = int(chunk)
+        self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
         self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0))
         self._W = W
 
@@ -68,10 +69,12 @@ class MjxWalkSweepBackend:
                     "max_xi_error": np.asarray(r.xi_err_max)[:k], "max_footstep_change": change.max(axis=1)[:k]}
 
         size = lambda k: shard.round_up(pad_size(k, self.chunk, smallest=16), self._run.n_devices)
-        return evaluate_in_chunks(run_chunk, (stepping, directions, impulses), self.chunk, size)
+        split = 16 if self.split_batches else 0  # see LipSweepBackend
+        return evaluate_in_chunks(run_chunk, (stepping, directions, impulses), self.chunk, size, split)
 
     @classmethod
     def from_args(cls, a):
         """From the namespace of ``experiments.fig5_polar_sweep``."""
         return cls(push_step=a.push_step, push_time=a.push_time, duration=a.push_duration, settle=a.settle,
-                   chunk=a.chunk, t_ss=a.t_ss, t_ds=a.t_ds, k_xi=a.k_xi)
+                   chunk=a.chunk, t_ss=a.t_ss, t_ds=a.t_ds, k_xi=a.k_xi,
+                   split_batches=False if getattr(a, "pad_batches", False) else None)
