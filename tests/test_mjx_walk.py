@@ -26,8 +26,9 @@ def test_short_walk_does_not_fall_and_huge_push_does(walker):
 
 @pytest.fixture(scope="module")
 def stumble_runs():
-    """Batch of 2 walks at T_SS/T_DS = 0.7/0.2 s, stepping off: the left swing of step 3 is
-    pushed 20 cm along +x (a touchdown error), with eqs. (27)/(28) on and off."""
+    """Batch of 3 walks at T_SS/T_DS = 0.7/0.2 s, stepping off: the left swing of step 3 is
+    pushed 20 cm along +x (a touchdown error), with eqs. (27)/(28) on and off, and on with
+    the generator seeing the DCM 10 ms late."""
     import jax
     import jax.numpy as jnp
 
@@ -44,18 +45,20 @@ def stumble_runs():
     n_ticks = int(round((t_ss + 0.7 + 1.6) / float(h.mj.opt.timestep)))
     dtype = d0.qpos.dtype
 
-    def one(stumble):
+    def one(stumble, delay):
         dist = SwingDisturbance(jnp.asarray([0.20, 0.0], dtype), t_ss + 0.25, 0.2)
-        p = p0._replace(gen=p0.gen._replace(stumble=stumble), swing_dist=dist)
+        p = p0._replace(gen=p0.gen._replace(stumble=stumble), swing_dist=dist, xi_delay=delay)
         res, tr = W.rollout(h, p, jnp.asarray(feet, dtype), n_ticks, d0, record=True)
-        return res, tr.swing_error, tr.t
+        return res, tr.swing_error, tr.t, (tr.xi, tr.xi_ref, tr.vrp_ref, tr.vrp_cmd, tr.fallen)
 
-    res, swing_error, t = jax.jit(jax.vmap(one))(jnp.asarray([1.0, 0.0], dtype))
-    return jax.tree_util.tree_map(np.asarray, (res, swing_error, t)) + (feet, t_ss + 0.7)
+    res, swing_error, t, sig = jax.jit(jax.vmap(one))(jnp.asarray([1.0, 0.0, 1.0], dtype),
+                                                      jnp.asarray([0.0, 0.0, 0.01], dtype))
+    out = jax.tree_util.tree_map(np.asarray, (res, swing_error, t)) + (feet, t_ss + 0.7)
+    return out + (jax.tree_util.tree_map(np.asarray, sig), p0)
 
 
 def test_touchdown_error_recovered_only_with_stumble_adaptation(stumble_runs):
-    res, swing_error, t, feet, t_td = stumble_runs
+    res, swing_error, t, feet, t_td, _, _ = stumble_runs
     before = np.searchsorted(t[0], t_td) - 2  # the last single-support tick of the disturbed swing
     # the measured swing error (what eq. (28) reads) shows the disturbance, in both runs
     assert np.all(swing_error[:, before, 0] > 0.17), swing_error[:, before]
@@ -87,3 +90,21 @@ def test_ground_force_is_the_lip_law_inside_the_friction_cone(com, vz, cop, mu):
         np.testing.assert_allclose(np.linalg.norm(f[:2]), mu * fz, rtol=1e-9, atol=1e-9)
         assert f[:2] @ lip_xy >= 0.0
         assert abs(f[0] * lip_xy[1] - f[1] * lip_xy[0]) <= 1e-9 * (1 + np.linalg.norm(lip_xy) ** 2)
+
+
+def test_generator_sees_the_dcm_xi_delay_late(stumble_runs):
+    """xi_delay = 10 ms: the commanded VRP is eq. (10) applied to the DCM of 5 physics steps
+    ago; with no delay, to the current one."""
+    import dcmjax as d
+
+    res, _, _, _, _, (xi, xi_ref, vrp_ref, vrp_cmd, fallen), p0 = stumble_runs
+    b, k_xi = float(p0.gen.gait.b), np.asarray(p0.gen.k_xi)
+    for robot, lag in ((0, 0), (2, 5)):
+        ks = [k for k in range(10, len(xi[robot]), 97) if not fallen[robot, k]]
+        for k in ks:
+            want = np.asarray(d.track_dcm(xi[robot, k - lag], xi_ref[robot, k], vrp_ref[robot, k], k_xi, b))
+            np.testing.assert_allclose(vrp_cmd[robot, k], want, atol=1e-9)
+        assert len(ks) > 20
+    moved = [np.abs(xi[2, k - 5] - xi[2, k]).max() for k in range(10, len(xi[2]), 97)]
+    assert max(moved) > 1e-3  # the delayed DCM really differs from the current one
+    assert not res.fallen[2]  # 10 ms of lag does not undo the stumble recovery

@@ -25,7 +25,7 @@ from .lip import pad_size
 class MjxWalkSweepBackend:
     def __init__(self, n_steps: int = 10, push_step: int = 3, push_time: float = 0.05, duration: float = 0.1,
                  settle: float = 3.0, chunk: int = 1024, t_ss: float = 0.5, t_ds: float = 0.1, k_xi: float = 3.0,
-                 mesh=None, split_batches: bool | None = None):
+                 mesh=None, split_batches: bool | None = None, **tsc):
         from .. import shard
         from . import mjx_walk_tsc as W
         from .mjx_humanoid import Humanoid, standing_data
@@ -36,7 +36,8 @@ class MjxWalkSweepBackend:
         self.d0 = standing_data(self.h)
         feet = W.walk_footsteps(self.h, n_steps, 0.15, self.d0)
         check_push_setting(feet, push_step, push_time, t_ss, duration, settle)
-        self.params = W.default_params(t_ss, t_ds, W.com_height_of(self.h, self.d0), k_xi=k_xi)
+        # tsc: TscParams overrides, e.g. xi_delay=0.01
+        self.params = W.default_params(t_ss, t_ds, W.com_height_of(self.h, self.d0), k_xi=k_xi, **tsc)
         gait = self.params.gen.gait
         dt = float(self.h.mj.opt.timestep)
         self.t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time

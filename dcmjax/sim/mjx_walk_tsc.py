@@ -112,6 +112,7 @@ from .common import Push, SwingDisturbance, swing_reference
 from .mjx_humanoid import Humanoid, com_state, fall_detected, push_wrench, split_cop
 
 SOLE_L, SOLE_W = 0.19, 0.095
+XI_BUFFER = 32  # ring buffer of measured DCMs for ``xi_delay`` (62 ms at 2 ms steps)
 
 
 class TscParams(NamedTuple):
@@ -137,6 +138,9 @@ class TscParams(NamedTuple):
     moment_clip: float = 1.0  # 1: clip the pelvis moment so each foot's effective CoP stays on its sole
     sole_scale: float = 0.8  # ... shrunk by this factor about the sole centre
     mu: float = 0.7  # friction used by the controller: |F_xy| <= mu F_z (the model's is 1.0)
+    # the generator sees the measured DCM this late [s] (an estimator's lag; 0: none), at most
+    # (XI_BUFFER - 1) physics steps; the controller's own force law uses the current state
+    xi_delay: float = 0.0
     push: Push = Push(0.0, 0.0, -1.0, 0.1)  # world-frame push(es) on the pelvis (none by default)
     # offset of the swing foot's tracked path (a stumble, Fig. 6); none by default
     swing_dist: SwingDisturbance = SwingDisturbance()
@@ -276,11 +280,14 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         return j % 2
 
     def body(carry, k):
-        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _ = carry
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf = carry
         t = k * dt
         com, com_vel = com_state(h, d)
         v_est = params.vel_mix * d.qvel[:3] + (1.0 - params.vel_mix) * com_vel
-        xi = com + b * v_est
+        xi_now = com + b * v_est
+        xi_buf = xi_buf.at[k % XI_BUFFER].set(xi_now)
+        lag = jnp.clip(jnp.round(params.xi_delay / dt), 0, XI_BUFFER - 1).astype(jnp.int32)
+        xi = xi_buf[(k - jnp.minimum(lag, k)) % XI_BUFFER]  # before t = lag: the oldest there is
         sites = d.site_xpos[h.foot_sites]
         ph = phase_at(gait, n, t)
         in_ss = ph.kind == SINGLE
@@ -378,7 +385,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         freeze = fallen | falls
         d_new = jax.tree_util.tree_map(lambda a_, o: jnp.where(freeze, o, a_), d_next, d)
         t_fall = jnp.where(falls & ~fallen, t + dt, t_fall)
-        err = polygon.safe_norm((xi - out.xi_ref)[:2])
+        err = polygon.safe_norm((xi_now - out.xi_ref)[:2])
         ok = ~fallen
         se2 = se2 + jnp.where(ok, err**2, 0.0)
         emax = jnp.where(ok, jnp.maximum(emax, err), emax)
@@ -397,16 +404,17 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         if record:
             tilt = jnp.arccos(jnp.clip(d.xmat[h.torso, 2, 2], -1.0, 1.0))
             swing_ref = jnp.concatenate([xy_gen, z_ref[None]])
-            rec = TscTrace(t, com, xi, out.xi_ref, out.vrp_cmd, cop, sites, swing_ref, out.step, out.kind, w,
+            rec = TscTrace(t, com, xi_now, out.xi_ref, out.vrp_cmd, cop, sites, swing_ref, out.step, out.kind, w,
                            d.xpos[h.pelvis], tilt, tau, force, fallen, com + b * com_vel, out.vrp_ref,
                            out.footsteps, out.index, out.xi_error, out.xi_error_ankle, out.xi_error_step,
                            sites[jnp.where(in_ss, swing_foot, stance_foot)], swing_err, d.qpos)
-        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err), rec
+        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err, xi_buf), rec
 
     f0 = d0.site_xpos[h.foot_sites][:, :2]
-    carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0, zero)
+    carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0, zero,
+              jnp.zeros((XI_BUFFER, 3), dtype))
     carry, trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
-    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err = carry
+    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _ = carry
     ph = phase_at(gait, n, jnp.minimum(t_fall, n_ticks * dt))
     res = TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
                     gst.footsteps, jnp.where(fallen, inf, last_err))
