@@ -108,3 +108,24 @@ def test_generator_sees_the_dcm_xi_delay_late(stumble_runs):
     moved = [np.abs(xi[2, k - 5] - xi[2, k]).max() for k in range(10, len(xi[2]), 97)]
     assert max(moved) > 1e-3  # the delayed DCM really differs from the current one
     assert not res.fallen[2]  # 10 ms of lag does not undo the stumble recovery
+
+
+@given(xi0=st.tuples(*[st.floats(-0.5, 0.5)] * 3), n=st.integers(0, 31), seed=st.integers(0, 2**31 - 1))
+def test_predict_dcm_solves_eq1_under_piecewise_constant_vrp(xi0, n, seed):
+    from dcmjax.sim import mjx_walk_tsc as W
+
+    rng = np.random.default_rng(seed)
+    cops = rng.uniform(-0.2, 0.2, (31, 2))
+    dt, b = 0.002, 0.3
+    got = np.asarray(W.predict_dcm(np.asarray(xi0), cops, n, dt, b))
+    want = np.asarray(xi0, float).copy()
+    for i in range(n):  # closed form of xi_dot = (xi - v) / b over one step
+        want[:2] = cops[i] + (want[:2] - cops[i]) * np.exp(dt / b)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    # and against a fine explicit integration of eq. (1)
+    x = np.asarray(xi0, float)[:2].copy()
+    for i in range(n):
+        for _ in range(200):
+            x = x + (dt / 200) * (x - cops[i]) / b
+    np.testing.assert_allclose(got[:2], x, rtol=2e-5, atol=1e-7)  # Euler, 200 substeps
+    assert got[2] == xi0[2]

@@ -141,6 +141,9 @@ class TscParams(NamedTuple):
     # the generator sees the measured DCM this late [s] (an estimator's lag; 0: none), at most
     # (XI_BUFFER - 1) physics steps; the controller's own force law uses the current state
     xi_delay: float = 0.0
+    # 1: compensate that lag: integrate eq. (1) from the delayed DCM over the CoPs applied
+    # since (piecewise constant, exact for the LIP); 0: use the delayed DCM as it is
+    xi_predict: float = 0.0
     push: Push = Push(0.0, 0.0, -1.0, 0.1)  # world-frame push(es) on the pelvis (none by default)
     # offset of the swing foot's tracked path (a stumble, Fig. 6); none by default
     swing_dist: SwingDisturbance = SwingDisturbance()
@@ -189,6 +192,20 @@ def ground_force(com, com_vz, cop, z0, b, mass, g, params: TscParams):
     f_xy = mass * (com[:2] - cop) / b**2
     f_xy = f_xy * jnp.minimum(1.0, params.mu * f_z / jnp.maximum(polygon.safe_norm(f_xy), 1e-9))
     return jnp.concatenate([f_xy, f_z[None]])
+
+
+def predict_dcm(xi_late, cops, n, dt, b):
+    """The DCM ``n`` physics steps after ``xi_late`` (3,): eq. (1) integrated exactly over
+    steps of ``dt`` [s] under the piecewise-constant VRPs ``cops[:n]`` ((m, 2), xy; m >= n,
+    the rest ignored): xi <- v + (xi - v) exp(dt / b) in xy; z is kept. n may be traced."""
+    grow = jnp.exp(dt / b)
+    cops = jnp.asarray(cops)
+
+    def step(i, x):
+        v = cops[i]
+        return jnp.where(i < n, x.at[:2].set(v + (x[:2] - v) * grow), x)
+
+    return jax.lax.fori_loop(0, cops.shape[0], step, jnp.asarray(xi_late))
 
 
 def _vee_err(rmat):
@@ -280,14 +297,17 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         return j % 2
 
     def body(carry, k):
-        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf = carry
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf, cop_buf = carry
         t = k * dt
         com, com_vel = com_state(h, d)
         v_est = params.vel_mix * d.qvel[:3] + (1.0 - params.vel_mix) * com_vel
         xi_now = com + b * v_est
         xi_buf = xi_buf.at[k % XI_BUFFER].set(xi_now)
         lag = jnp.clip(jnp.round(params.xi_delay / dt), 0, XI_BUFFER - 1).astype(jnp.int32)
-        xi = xi_buf[(k - jnp.minimum(lag, k)) % XI_BUFFER]  # before t = lag: the oldest there is
+        lag = jnp.minimum(lag, k)  # before t = lag: the oldest there is
+        xi_late = xi_buf[(k - lag) % XI_BUFFER]
+        cops_since = cop_buf[(k - lag + jnp.arange(XI_BUFFER - 1)) % XI_BUFFER]
+        xi = jnp.where(params.xi_predict > 0.5, predict_dcm(xi_late, cops_since, lag, dt, b), xi_late)
         sites = d.site_xpos[h.foot_sites]
         ph = phase_at(gait, n, t)
         in_ss = ph.kind == SINGLE
@@ -307,6 +327,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         stance_poly = jnp.concatenate([st_c, jnp.broadcast_to(st_c[-1:], st_c.shape)])
         support = jnp.where(in_ss, stance_poly, hull)
         cop, _ = polygon.project(support, out.vrp_cmd[:2])
+        cop_buf = cop_buf.at[k % XI_BUFFER].set(cop)
         force = ground_force(com, v_est[2], cop, z0, b, m_tot, g, params)
         # load split and per-foot CoPs
         w_l_cop, _, _ = split_cop(cop, sites[0, :2], sites[1, :2])
@@ -408,13 +429,14 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
                            d.xpos[h.pelvis], tilt, tau, force, fallen, com + b * com_vel, out.vrp_ref,
                            out.footsteps, out.index, out.xi_error, out.xi_error_ankle, out.xi_error_step,
                            sites[jnp.where(in_ss, swing_foot, stance_foot)], swing_err, d.qpos)
-        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err, xi_buf), rec
+        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err, xi_buf,
+                cop_buf), rec
 
     f0 = d0.site_xpos[h.foot_sites][:, :2]
     carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0, zero,
-              jnp.zeros((XI_BUFFER, 3), dtype))
+              jnp.zeros((XI_BUFFER, 3), dtype), jnp.zeros((XI_BUFFER, 2), dtype))
     carry, trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
-    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _ = carry
+    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _ = carry
     ph = phase_at(gait, n, jnp.minimum(t_fall, n_ticks * dt))
     res = TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
                     gst.footsteps, jnp.where(fallen, inf, last_err))
