@@ -45,6 +45,12 @@ class Gait(NamedTuple):
         """Duration of one step (single support + double support) [s]."""
         return jnp.asarray(self.t_ss) + jnp.asarray(self.t_ds)
 
+    def single_support_start(self, step: int) -> float:
+        """Time [s] at which the single support of walking step ``step`` (>= 1) begins:
+        after the start phase and ``step - 1`` whole steps. A Python float, for concrete
+        gaits (set-up code, experiments); traced code uses :func:`dcmjax.dcm.phase_at`."""
+        return float(self.t_start) + (step - 1) * float(self.t_step)
+
     def validate(self) -> "Gait":
         for name in self._fields:
             check_shape(f"gait.{name}", getattr(self, name), ())

@@ -50,7 +50,7 @@ from __future__ import annotations
 import io
 import json
 import os
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import jax
 import numpy as np

@@ -25,7 +25,7 @@ def run(t_ss=0.6, t_ds=0.2, push_step=3, push_time=0.27, impulse=22.0, direction
     gait = d.Gait(t_ss=t_ss, t_ds=t_ds)
     params = LipParams(gen=d.GeneratorParams(gait=gait, foot=d.FootShape.rectangle(0.10, 0.06)))
     feet = jnp.asarray(d.straight_walk(n_steps))
-    t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time
+    t_push = gait.single_support_start(push_step) + push_time
     T = float(d.walk_duration(gait, len(feet))) + 1.0
     push = Push(np.deg2rad(direction_deg), impulse, t_push, 0.1)
     res, _ = jax.jit(lambda: lip_rollout(params, feet, push, int(T / 1e-3), record=True))()

@@ -67,7 +67,7 @@ def compute(t_ss=0.6, t_ds=0.2, step=3, n_steps=6, step_length=0.15, n_inst=6):
     plan = d.plan_dcm(jnp.asarray(feet), gait)
     V = np.asarray(foot.vertices)
     w = np.asarray(plan.vrp_waypoints)[:, :2]
-    t0 = float(gait.t_start) + (step - 1) * float(gait.t_step)
+    t0 = gait.single_support_start(step)
     eps = 1e-4
     phases = [  # (name, t_begin, t_end, stance feet shown)
         (f"single support of step {step} (stance p{step})", t0, t0 + t_ss, [step]),

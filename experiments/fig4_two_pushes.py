@@ -37,7 +37,7 @@ def make_pushes(gait, feet, push_steps, push_time, impulses, direction_deg, dura
             check_push_setting(feet, s, push_time, float(gait.t_ss), duration, settle)
         except ValueError as e:
             raise ValueError(f"steps {list(push_steps)}: {e}") from None
-    t_push = [float(gait.t_start) + (s - 1) * float(gait.t_step) + push_time for s in push_steps]
+    t_push = [gait.single_support_start(s) + push_time for s in push_steps]
     if t_push[1] < t_push[0] + duration:
         raise ValueError("steps: the second push must start after the first one has ended")
     return [Push(np.deg2rad(direction_deg), imp, tp, duration) for imp, tp in zip(impulses, t_push)]
@@ -51,7 +51,7 @@ def run(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7), pus
     import jax.numpy as jnp
 
     import dcmjax as d
-    from dcmjax.sim import LipParams, Push, lip_rollout
+    from dcmjax.sim import LipParams, lip_rollout
 
     gait = d.Gait(t_ss=t_ss, t_ds=t_ds)
     params = LipParams(gen=d.GeneratorParams(gait=gait, foot=d.FootShape.rectangle(0.10, 0.06)))
@@ -87,13 +87,11 @@ def run_mjx(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=12, push_steps=(3, 7),
     import dcmjax as d
     from dcmjax.sim import Push
     from dcmjax.sim import mjx_walk_tsc as W
-    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+    from dcmjax.sim.mjx_humanoid import Humanoid
 
     h = Humanoid.load()
-    d0 = standing_data(h)
+    d0, feet, params = W.walk_setup(h, n_steps, step_length, t_ss, t_ds)
     dtype = d0.qpos.dtype
-    feet = W.walk_footsteps(h, n_steps, step_length, d0)
-    params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0))
     gait = params.gen.gait
     pushes = make_pushes(gait, np.asarray(feet), push_steps, push_time, impulses, direction_deg, duration, settle)
     both = Push(*(jnp.asarray([getattr(p, f) for p in pushes], dtype) for f in Push._fields))
@@ -179,7 +177,6 @@ def draw(path, params, feet, pushes, res, tr, st, info, model="LIP"):
     target = np.where(in_ss[:, None], fs[np.arange(len(t)), nxt, :2], np.nan)  # adjusted target of the swing foot
     target_plan = np.where(in_ss[:, None], feet_plan[nxt, :2], np.nan)
     vx = info["vx"]
-    vy = (xi[:, 1] - np.asarray(tr.com)[:, 1]) / float(gait.b)
     ds = np.asarray(tr.kind) != 1
 
     fig, axes = plt.subplots(4, 1, figsize=(13, 14), sharex=True,

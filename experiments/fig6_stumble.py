@@ -49,12 +49,10 @@ def setup(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=8, step=3, d_start=0.25,
         dt = 1e-3
     elif backend == "mjx":
         from dcmjax.sim import mjx_walk_tsc as W
-        from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+        from dcmjax.sim.mjx_humanoid import Humanoid
 
         h = Humanoid.load()
-        d0 = standing_data(h)
-        feet = W.walk_footsteps(h, n_steps, step_length, d0)
-        params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0), stepping=0.0)
+        d0, feet, params = W.walk_setup(h, n_steps, step_length, t_ss, t_ds, stepping=0.0)
         gait = params.gen.gait
         dt = float(h.mj.opt.timestep)
         extra = dict(h=h, d0=d0, params=params)
@@ -63,7 +61,7 @@ def setup(t_ss=0.7, t_ds=0.2, step_length=0.15, n_steps=8, step=3, d_start=0.25,
     mid = feet[:, 1].mean()
     if feet[step, 1] >= mid or feet[step + 1, 1] <= mid:
         raise ValueError(f"step: {step} is not a right stance with a left swing (p{step} = {feet[step]}, p{step + 1} = {feet[step + 1]})")
-    t_ss0 = float(gait.t_start) + (step - 1) * float(gait.t_step)
+    t_ss0 = gait.single_support_start(step)
     T = float(d.walk_duration(gait, len(feet))) + 2.0
     return dict(backend=backend, gait=gait, feet=feet, step=step, t_ss0=t_ss0, t_td=t_ss0 + t_ss,
                 d_start=t_ss0 + d_start, d_dur=d_dur, n_ticks=int(round(T / dt)), **extra)

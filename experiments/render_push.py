@@ -120,15 +120,13 @@ def simulate_walking(impulse: float, direction_deg: float, push_time: float, dur
 
     from dcmjax.sim import mjx_walk_tsc as W
     from dcmjax.sim.common import Push, check_push_setting
-    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+    from dcmjax.sim.mjx_humanoid import Humanoid
 
     h = Humanoid.load()
-    d0 = standing_data(h)
-    feet = W.walk_footsteps(h, n_steps, 0.15, d0)
+    d0, feet, params = W.walk_setup(h, n_steps, 0.15, t_ss, t_ds, k_xi=k_xi)
     check_push_setting(feet, push_step, push_time, t_ss, duration, window)
-    params = W.default_params(t_ss, t_ds, W.com_height_of(h, d0), k_xi=k_xi)
     gait = params.gen.gait
-    t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time
+    t_push = gait.single_support_start(push_step) + push_time
     push = Push(np.deg2rad(direction_deg), float(impulse), t_push, float(duration))
     n_ticks = int(round((t_push + window) / float(h.mj.opt.timestep))) + 1
     _, tr = jax.jit(lambda p, fs: W.rollout(h, p, fs, n_ticks, d0, record=True))(

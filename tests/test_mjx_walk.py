@@ -34,14 +34,12 @@ def stumble_runs():
 
     from dcmjax.sim import mjx_walk_tsc as W
     from dcmjax.sim.common import SwingDisturbance
-    from dcmjax.sim.mjx_humanoid import Humanoid, standing_data
+    from dcmjax.sim.mjx_humanoid import Humanoid
 
     h = Humanoid.load()
-    d0 = standing_data(h)
-    feet = W.walk_footsteps(h, 6, 0.15, d0)
-    p0 = W.default_params(0.7, 0.2, W.com_height_of(h, d0), stepping=0.0)
+    d0, feet, p0 = W.walk_setup(h, 6, 0.15, 0.7, 0.2, stepping=0.0)
     gait = p0.gen.gait
-    t_ss = float(gait.t_start) + 2 * float(gait.t_step)  # single support of step 3 (right stance)
+    t_ss = gait.single_support_start(3)  # right stance
     n_ticks = int(round((t_ss + 0.7 + 1.6) / float(h.mj.opt.timestep)))
     dtype = d0.qpos.dtype
 

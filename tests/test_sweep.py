@@ -1,13 +1,10 @@
 """The LIP simulator and the push sweep: recovery, strategies, bound, resume."""
 
-import json
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import dcmjax as d
 from dcmjax import capture
 from dcmjax.sim import LipSweepBackend, Push, lip_rollout
 from dcmjax.sweep import SweepConfig, run_sweep

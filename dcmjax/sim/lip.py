@@ -255,7 +255,7 @@ class LipSweepBackend:
         feet = straight_walk(n_steps, step_length)
         check_push_setting(feet, push_step, push_time, float(gait.t_ss), duration, settle)
         dt = float(self.params.dt)
-        self.t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time
+        self.t_push = gait.single_support_start(push_step) + push_time
         self.k0 = int(round(self.t_push / dt))
         self.n_ticks = int(round(settle / dt))
         self.duration = duration

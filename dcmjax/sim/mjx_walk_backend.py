@@ -28,19 +28,15 @@ class MjxWalkSweepBackend:
                  mesh=None, split_batches: bool | None = None, **tsc):
         from .. import shard
         from . import mjx_walk_tsc as W
-        from .mjx_humanoid import Humanoid, standing_data
+        from .mjx_humanoid import Humanoid
 
         self.h = Humanoid.load()
-        # made by MJX itself (not put_data), so its index dtypes match what mjx.step returns
-        # under jax_enable_x64 too
-        self.d0 = standing_data(self.h)
-        feet = W.walk_footsteps(self.h, n_steps, 0.15, self.d0)
-        check_push_setting(feet, push_step, push_time, t_ss, duration, settle)
         # tsc: TscParams overrides, e.g. xi_delay=0.01
-        self.params = W.default_params(t_ss, t_ds, W.com_height_of(self.h, self.d0), k_xi=k_xi, **tsc)
+        self.d0, feet, self.params = W.walk_setup(self.h, n_steps, 0.15, t_ss, t_ds, k_xi=k_xi, **tsc)
+        check_push_setting(feet, push_step, push_time, t_ss, duration, settle)
         gait = self.params.gen.gait
         dt = float(self.h.mj.opt.timestep)
-        self.t_push = float(gait.t_start) + (push_step - 1) * float(gait.t_step) + push_time
+        self.t_push = gait.single_support_start(push_step) + push_time
         self.n_ticks = int(round((self.t_push + settle) / dt))
         self.duration = duration
         self.feet = jnp.asarray(feet, self.d0.qpos.dtype)

@@ -105,11 +105,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import polygon
-from ..dcm import DOUBLE, SINGLE, START, STOP, phase_at, straight_walk, walk_duration
+from ..dcm import DOUBLE, SINGLE, phase_at, straight_walk, walk_duration
 from ..gait import FootShape, Gait
 from ..generator import GeneratorInputs, GeneratorParams, init_state, tick
 from .common import Push, SwingDisturbance, swing_reference
-from .mjx_humanoid import Humanoid, com_state, fall_detected, push_wrench, split_cop
+from .mjx_humanoid import Humanoid, com_state, fall_detected, push_wrench, split_cop, standing_data
 
 SOLE_L, SOLE_W = 0.19, 0.095
 XI_BUFFER = 32  # ring buffer of measured DCMs for ``xi_delay`` (62 ms at 2 ms steps)
@@ -182,6 +182,17 @@ def walk_footsteps(h: Humanoid, n_steps: int, step_length: float = 0.15, d0=None
     return feet
 
 
+def walk_setup(h: Humanoid, n_steps: int, step_length: float = 0.15, t_ss: float = 0.5, t_ds: float = 0.1, **kw):
+    """``(d0, footsteps (n_steps+2, 3), TscParams)`` for a straight walk of ``h`` from its
+    standing state: ``d0`` made by MJX itself (:func:`.mjx_humanoid.standing_data`, so its
+    index dtypes match what ``mjx.step`` returns under ``jax_enable_x64`` too), footsteps
+    from the feet where they stand, the CoM height measured there. ``kw``: overrides for
+    :func:`default_params` (stepping, stumble, k_xi, TscParams fields)."""
+    d0 = standing_data(h)
+    feet = walk_footsteps(h, n_steps, step_length, d0)
+    return d0, feet, default_params(t_ss, t_ds, com_height_of(h, d0), **kw)
+
+
 def ground_force(com, com_vz, cop, z0, b, mass, g, params: TscParams):
     """Total ground reaction force (3,) [N] the controller asks for, step 3 above.
 
@@ -197,15 +208,14 @@ def ground_force(com, com_vz, cop, z0, b, mass, g, params: TscParams):
 def predict_dcm(xi_late, cops, n, dt, b):
     """The DCM ``n`` physics steps after ``xi_late`` (3,): eq. (1) integrated exactly over
     steps of ``dt`` [s] under the piecewise-constant VRPs ``cops[:n]`` ((m, 2), xy; m >= n,
-    the rest ignored): xi <- v + (xi - v) exp(dt / b) in xy; z is kept. n may be traced."""
-    grow = jnp.exp(dt / b)
-    cops = jnp.asarray(cops)
-
-    def step(i, x):
-        v = cops[i]
-        return jnp.where(i < n, x.at[:2].set(v + (x[:2] - v) * grow), x)
-
-    return jax.lax.fori_loop(0, cops.shape[0], step, jnp.asarray(xi_late))
+    the rest ignored). Each step is xi <- g xi + (1 - g) v with g = exp(dt / b), so after n
+    steps xi_n = g^n xi_0 + sum_i (1 - g) g^(n-1-i) v_i: one weighted sum, no loop. xy only;
+    z is kept. n may be traced."""
+    xi_late, cops = jnp.asarray(xi_late), jnp.asarray(cops)
+    g = jnp.exp(dt / b)
+    i = jnp.arange(cops.shape[0])
+    weight = jnp.where(i < n, (1.0 - g) * g ** (n - 1 - i), 0.0)
+    return xi_late.at[:2].set(g**n * xi_late[:2] + weight @ cops)
 
 
 def _vee_err(rmat):
@@ -276,9 +286,11 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
     gp = params.gen
     sd = params.swing_dist
     dist_step = phase_at(gp.gait, n, sd.start).step  # only the swing under way at sd.start is disturbed
+    dt = jnp.asarray(h.mj.opt.timestep, dtype)
+    lag_steps = jnp.clip(jnp.round(params.xi_delay / dt), 0, XI_BUFFER - 1).astype(jnp.int32)
     gait = gp.gait
     b = gait.b
-    dt = jnp.asarray(h.mj.opt.timestep, dtype)
+    t_sw = params.sw_frac * gait.t_ss  # the swing reference reaches the footstep then
     lo, hi = jnp.asarray(h.ctrl_lo, dtype), jnp.asarray(h.ctrl_hi, dtype)
     vadr = np.asarray(h.vadr)
     legs = [vadr[:6], vadr[6:]]
@@ -303,8 +315,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         v_est = params.vel_mix * d.qvel[:3] + (1.0 - params.vel_mix) * com_vel
         xi_now = com + b * v_est
         xi_buf = xi_buf.at[k % XI_BUFFER].set(xi_now)
-        lag = jnp.clip(jnp.round(params.xi_delay / dt), 0, XI_BUFFER - 1).astype(jnp.int32)
-        lag = jnp.minimum(lag, k)  # before t = lag: the oldest there is
+        lag = jnp.minimum(lag_steps, k)  # before t = lag: the oldest there is
         xi_late = xi_buf[(k - lag) % XI_BUFFER]
         cops_since = cop_buf[(k - lag + jnp.arange(XI_BUFFER - 1)) % XI_BUFFER]
         xi = jnp.where(params.xi_predict > 0.5, predict_dcm(xi_late, cops_since, lag, dt, b), xi_late)
@@ -317,7 +328,7 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         stance_foot = 1 - swing_foot
         start_xy = liftoff[swing_foot]
         target_old = gst.footsteps[jnp.clip(i + 1, 0, n), :2]
-        r_ref_old = swing_reference(start_xy, target_old, ph.local_time, params.sw_frac * gait.t_ss)
+        r_ref_old = swing_reference(start_xy, target_old, ph.local_time, t_sw)
         swing_err = jnp.where(in_ss, sites[swing_foot, :2] - r_ref_old, 0.0)
         gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err))
         # support polygon, commanded CoP
@@ -348,15 +359,15 @@ def rollout(h: Humanoid, params: TscParams, footsteps, n_ticks: int, d0, record:
         moment = params.k_rot * _vee_err(pel_R) - params.d_rot * omega_pel
         # swing reference (with the adjusted footstep)
         target = gst.footsteps[jnp.clip(i + 1, 0, n), :2]
-        t_sw = params.sw_frac * gait.t_ss
         u = ph.local_time / t_sw
         xy_gen = swing_reference(start_xy, target, ph.local_time, t_sw)  # the generator's r_ref
         # a stumble: the tracked path is offset (a force the swing PD does not reject), so the
         # foot lands off its footstep and r - r_ref shows the offset
         disturbed = (ph.step == dist_step) & (sd.start >= 0.0)
         off = jnp.where(disturbed, sd.displacement(t), 0.0)
+        off1 = jnp.where(disturbed & in_ss, sd.displacement(t + dt), 0.0)
         xy_ref = xy_gen + jnp.where(in_ss, off, 0.0)
-        xy_ref1 = swing_reference(start_xy, target, ph.local_time + dt, t_sw) + jnp.where(in_ss, sd.displacement(t + dt) * disturbed, 0.0)
+        xy_ref1 = swing_reference(start_xy, target, ph.local_time + dt, t_sw) + off1
         z_of = lambda uu: ground + params.lift * _lift(uu) - params.depth * jnp.clip(uu, 0.0, 1.0) ** 4
         z_ref, z_ref1 = z_of(u), z_of(u + dt / t_sw)
         p_ref = jnp.concatenate([xy_ref, z_ref[None]])
@@ -454,7 +465,7 @@ def landed_footsteps(trace: TscTrace, gait: Gait, n: int):
     tick = np.full(n + 1, -1)
     xy[:2], tick[:2] = feet[0, :2, :2], 0
     for k in range(2, n + 1):
-        t_mid = float(gait.t_start) + (k - 2) * float(gait.t_step) + float(gait.t_ss) + 0.5 * float(gait.t_ds)
+        t_mid = gait.single_support_start(k - 1) + float(gait.t_ss) + 0.5 * float(gait.t_ds)
         j = int(np.searchsorted(t, t_mid))
         if j >= len(t) or np.asarray(trace.fallen)[j]:
             break
