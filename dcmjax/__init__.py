@@ -36,15 +36,8 @@ from .push import (
     step_adjustment,
 )
 from .stumble import stumble_offset, stumble_vrp
-from .timing import (
-    TimedStepAdjustment,
-    TimingLimits,
-    ankle_set_timed,
-    dcm_at_timed,
-    phase_at_timed,
-    plan_dcm_timed,
-    timed_step_adjustment,
-)
+from .timing import TimingLimits, ankle_set_timed, dcm_at_timed, phase_at_timed, plan_dcm_timed
+from .timing_rule import TimedStepAdjustment, timed_step_adjustment
 
 __version__ = "0.1.0"
 

@@ -47,7 +47,8 @@ from .dcm import SINGLE, boundaries_from_footsteps, dcm_from_boundaries, phase_a
 from .gait import FootShape, Gait
 from .push import StepLimits, adjustment_from_error, ankle_terms, limit_footstep
 from .stumble import stumble_offset
-from .timing import TimingLimits, phase_at_timed, retime_and_adjust
+from .timing import TimingLimits, phase_at_timed
+from .timing_rule import retime_and_adjust
 
 
 class GeneratorParams(NamedTuple):

@@ -102,11 +102,17 @@ def ankle_terms(footsteps, gait: Gait, ph: Phase) -> AnkleTerms:
     d_n_ds = gd * c.g_ss0 * chain ** jnp.maximum(n - 2 - i, 0) * (1.0 - c.a_ds0)
     f_ds = footstep_gain(i + 2, gd * c.g_ss0 * (c.b_ds0 + c.g_ds0 * sigma(i + 2)), d_n_ds)
 
-    kind = ph.kind
+    return assemble_terms(ph.kind, i, n, yaw, c_ss_start, c_ss, a, c_ds_next, f_ss, f_ds, g)
+
+
+def assemble_terms(kind, i, n, yaw, c_start, c_ss, a_ds, c_ds_next, f_ss, f_ds, like) -> AnkleTerms:
+    """The :class:`AnkleTerms` of the phase ``kind`` of step ``i`` (of ``n``) from its
+    per-phase pieces: current-foot scale in start / SS / DS, next-foot scale in DS,
+    eq. (22)-(26) gains in SS / DS; ``like`` gives the dtype and shape of the ones."""
     is_ss, is_ds = kind == SINGLE, kind == DOUBLE
     ds_active = is_ds & (i + 2 <= n)
-    one = jnp.ones_like(g)
-    c_cur = jnp.select([kind == START, is_ss, is_ds], [c_ss_start * one, c_ss, a], one)
+    one = jnp.ones_like(like)
+    c_cur = jnp.select([kind == START, is_ss, is_ds], [c_start * one, c_ss, a_ds], one)
     c_next = jnp.where(is_ds, c_ds_next, 0.0 * one)
     i_cur = jnp.select([kind == START, is_ss | is_ds], [1, i], n)
     yaw_cur, yaw_next = yaw[i_cur], yaw[jnp.minimum(i + 1, n)]

@@ -419,7 +419,13 @@ def measure_solve_latency(quick: bool) -> dict:
 
 def measure_solve_sync_child(quick: bool):
     """The one-call part of section 1 in a child process with synchronous CPU dispatch."""
-    cmd = [sys.executable, "-m", "experiments.bench_core", "--solve-latency-only", "--sync-dispatch"]
+    return run_sync_child("--solve-latency-only", quick)
+
+
+def run_sync_child(section_flag: str, quick: bool):
+    """Run one section of this benchmark in a child process with synchronous CPU dispatch;
+    returns the JSON it prints last (None, reported, if the child fails)."""
+    cmd = [sys.executable, "-m", "experiments.bench_core", section_flag, "--sync-dispatch"]
     cmd += ["--quick"] * quick + ["--x64"] * ARGS.x64
     try:
         out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=dict(os.environ),
@@ -645,17 +651,7 @@ def measure_tick(quick: bool) -> dict:
 
 def measure_tick_sync_child(quick: bool):
     """Section 1 again in a child process with jax_cpu_enable_async_dispatch=False."""
-    cmd = [sys.executable, "-m", "experiments.bench_core", "--tick-only", "--sync-dispatch"]
-    cmd += ["--quick"] * quick + ["--x64"] * ARGS.x64
-    env = dict(os.environ)
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env,
-                             cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    except subprocess.CalledProcessError as e:  # report, do not hide the main results
-        print("  sync-dispatch child failed:\n" + e.stderr[-2000:])
-        return None
-    line = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")][-1]
-    return json.loads(line[5:])
+    return run_sync_child("--tick-only", quick)
 
 
 def batched(fn1, chunk: int, batch: int):
