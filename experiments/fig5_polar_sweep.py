@@ -5,7 +5,7 @@
 Writes DIR/results.json, DIR/results.csv, DIR/polar.png and DIR/cells.jsonl (every
 evaluated rollout; a killed sweep restarted with the same options resumes from it).
 
-Step-timing adaptation (issue 12, LIP backend): ``--strategies ankle,ankle+step,ankle+step+timing``
+Step-timing adaptation (issue 12, LIP and walking MJX backends): ``--strategies ankle,ankle+step,ankle+step+timing``
 adds the third curve and the capturability bound with the step timing free in the same
 bounds (``bound_timing_ns`` in results.json, dotted in the plot); ``--timing-limits`` sets
 them (default :class:`dcmjax.TimingLimits`).
@@ -37,7 +37,7 @@ def build_parser(doc=__doc__):
     ap.add_argument("--coarse-step", type=float, default=8.0, help="coarse impulse grid step [N s]")
     ap.add_argument("--max-impulse", type=float, default=80.0, help="largest impulse tried [N s]")
     ap.add_argument("--strategies", default="ankle,ankle+step",
-                    help="comma list of: ankle, ankle+step, ankle+step+timing (LIP backend)")
+                    help="comma list of: ankle, ankle+step, ankle+step+timing (LIP and walking MJX backends)")
     ap.add_argument("--timing-limits", type=float, nargs=3, default=argparse.SUPPRESS,
                     metavar=("MIN_SS", "MAX_SS", "MIN_REMAINING"),
                     help="step-timing adaptation: shortest and longest single support and shortest remaining "
@@ -192,7 +192,8 @@ def main(argv=None):
     try:
         timing_limits_from_args(a)
         if TIMING in strategies and not getattr(backend_class(a), "supports_timing", False):
-            raise ValueError(f"strategies: {TIMING} needs a backend with step-timing adaptation (the LIP backend); "
+            raise ValueError(f"strategies: {TIMING} needs a backend with step-timing adaptation (the LIP or the "
+                             f"walking MJX backend); "
                              f"{backend_class(a).__name__} has none yet")
         backend = make_backend(a, robot)
     except ValueError as e:

@@ -128,9 +128,11 @@ def simulate(impulse: float, direction_deg: float, push_start: float, duration: 
 
 
 def simulate_walking(impulse: float, direction_deg: float, push_time: float, duration: float, window: float,
-                     k_xi: float, t_ss: float, t_ds: float, n_steps: int = 8, push_step: int = 3, robot="toro"):
-    """One push on the walking humanoid; returns (Humanoid, t, qpos, fallen, Push, xi_ref
-    (n, 3), xi (n, 3), footsteps (n, n_steps+2, 3), planned footsteps, cop (n, 2)).
+                     k_xi: float, t_ss: float, t_ds: float, n_steps: int = 8, push_step: int = 3, robot="toro",
+                     strategy: str = "ankle+step"):
+    """One push on the walking humanoid under ``strategy`` (ankle, ankle+step or
+    ankle+step+timing); returns (Humanoid, t, qpos, fallen, Push, xi_ref (n, 3), xi (n, 3),
+    footsteps (n, n_steps+2, 3), planned footsteps, cop (n, 2), single-support duration (n,)).
 
     Row k is tick k (world frame, m): ``xi`` the measured DCM, ``xi_ref`` the generator's
     reference, ``cop`` the commanded CoP (``vrp_cmd`` projected onto the support polygon)."""
@@ -141,18 +143,26 @@ def simulate_walking(impulse: float, direction_deg: float, push_time: float, dur
     from dcmjax.sim.common import Push, check_push_setting
     from dcmjax.robots import load_robot
 
+    from dcmjax.sweep import STRATEGIES
+
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy: one of {sorted(STRATEGIES)}, got {strategy!r}")
+    v = STRATEGIES[strategy]
     h = load_robot(robot)
-    d0, feet, params = W.walk_setup(h, n_steps, 0.15 if h.name == "toro" else None, t_ss, t_ds, k_xi=k_xi)
+    d0, feet, params = W.walk_setup(h, n_steps, 0.15 if h.name == "toro" else None, t_ss, t_ds, k_xi=k_xi,
+                                    stepping=min(v, 1.0))
+    timed = v > 1.5
+    params = params._replace(gen=params.gen._replace(timing=1.0 if timed else 0.0))
     check_push_setting(feet, push_step, push_time, t_ss, duration, window)
     gait = params.gen.gait
     t_push = gait.single_support_start(push_step) + push_time
     push = Push(np.deg2rad(direction_deg), float(impulse), t_push, float(duration))
     n_ticks = int(round((t_push + window) / float(h.mj.opt.timestep))) + 1
-    _, tr = jax.jit(lambda p, fs: W.rollout(h, p, fs, n_ticks, d0, record=True))(
+    _, tr = jax.jit(lambda p, fs: W.rollout(h, p, fs, n_ticks, d0, record=True, timed=timed))(
         params._replace(push=push), jnp.asarray(feet, d0.qpos.dtype))
     tr = jax.tree_util.tree_map(np.asarray, tr)
     return (h, tr.t.astype(float), tr.qpos.astype(float), tr.fallen, push, tr.xi_ref, tr.xi, tr.footsteps, feet,
-            tr.cop.astype(float))
+            tr.cop.astype(float), tr.ss_duration.astype(float))
 
 
 def _project(cam, points, size):
@@ -388,6 +398,8 @@ def main(argv=None):
     ap.add_argument("--push-time", type=float, default=0.05, help="--walking: push start into the single support [s]")
     ap.add_argument("--t-ss", type=float, default=0.5, help="--walking: T_SS [s]")
     ap.add_argument("--t-ds", type=float, default=0.1, help="--walking: T_DS [s]")
+    ap.add_argument("--strategy", default="ankle+step", choices=["ankle", "ankle+step", "ankle+step+timing"],
+                    help="--walking: the recovery strategy (default ankle+step)")
     a = ap.parse_args(argv)
     if not a.clip[1] > a.clip[0]:
         ap.error("--clip: TO must exceed FROM")
@@ -410,17 +422,20 @@ def main(argv=None):
     fdir = np.array([np.cos(np.deg2rad(a.direction)), np.sin(np.deg2rad(a.direction))])
     if a.walking:
         anim = a.gif or a.mp4
-        h, t, qpos, fallen, push, xi_ref, xi, steps, planned, cop = simulate_walking(
+        h, t, qpos, fallen, push, xi_ref, xi, steps, planned, cop, t_ss_now = simulate_walking(
             a.impulse, a.direction, a.push_time, a.push_duration, max(a.window, a.clip[1]) if anim else a.window,
-            a.k_xi, a.t_ss, a.t_ds, robot=robot)
+            a.k_xi, a.t_ss, a.t_ds, robot=robot, strategy=a.strategy)
         t0 = float(push.start)
         lookat = np.concatenate([xi_ref[:, :2], np.full((len(t), 1), 0.8 * robot.defaults["com_height"])], axis=1)
         extra = lambda ks: dict(lookat=lookat[ks], footsteps=steps[ks], planned=planned)
         err = np.linalg.norm((xi - xi_ref)[:, :2], axis=1)
-        caption = lambda ks, coms: [f"DCM error {100 * e:.1f} cm" for e in err[ks]]
+        caption = lambda ks, coms: [f"DCM error {100 * e:.1f} cm" + (f", T_SS {t_ss_now[k]:.2f} s"
+                                                                      if a.strategy == "ankle+step+timing" else "")
+                                    for e, k in zip(err[ks], ks)]
         name, what = "walk_push", "walked on"
         legend = "white dashed: reference DCM (camera follows it); orange: CoM; boxes: footsteps (orange: adjusted)"
-        where = f"{a.push_time:g} s into the right stance of step 3, T_SS/T_DS = {a.t_ss:g}/{a.t_ds:g} s"
+        where = (f"{a.push_time:g} s into the right stance of step 3, T_SS/T_DS = {a.t_ss:g}/{a.t_ds:g} s, "
+                 f"{a.strategy}")
     else:
         t_end = a.push_start + max(a.window, a.clip[1] if (a.gif or a.mp4) else 0.0) + 1e-9
         h, t, qpos, fallen, push = simulate(a.impulse, a.direction, a.push_start, a.push_duration, t_end, a.k_xi,

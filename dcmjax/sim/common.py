@@ -132,3 +132,15 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> 
             parts.append(run_chunk(*padded, k=k))
             lo += k
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
+
+
+def merge_parts(timed, evaluate_part) -> dict:
+    """Evaluate the cells with and without step timing apart and merge them: ``timed`` (B,)
+    bool; ``evaluate_part(mask, with_timing)`` -> dict of (mask.sum(),) arrays for the cells
+    in ``mask``. Returns the dict of (B,) arrays (keys of either part; zeros elsewhere)."""
+    out = {}
+    for mask, with_timing in ((~timed, False), (timed, True)):
+        if mask.any():
+            for key, v in evaluate_part(mask, with_timing).items():
+                out.setdefault(key, np.zeros(len(mask), v.dtype))[mask] = v
+    return out

@@ -39,7 +39,8 @@ from .. import polygon
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
-from .common import Push, SwingDisturbance, check_push_setting, evaluate_in_chunks, support_polygon, swing_reference
+from .common import (Push, SwingDisturbance, check_push_setting, evaluate_in_chunks, merge_parts, support_polygon,
+                     swing_reference)
 
 
 class LipParams(NamedTuple):
@@ -388,11 +389,6 @@ class LipSweepBackend:
         if not timed.any():  # the paper's strategies only: exactly the rollout they always had
             return evaluate_in_chunks(lambda *a, k: run_chunk(self._run, False, *a, k=k), columns, self.chunk, size,
                                       split)
-        out = {}
-        for mask, run in ((~timed, self._run), (timed, self._run_timed)):
-            if mask.any():
-                part = evaluate_in_chunks(lambda *a, k, run=run: run_chunk(run, True, *a, k=k),
-                                          [c[mask] for c in columns], self.chunk, size, split)
-                for key, v in part.items():
-                    out.setdefault(key, np.zeros(len(mask), v.dtype))[mask] = v
-        return out
+        return merge_parts(timed, lambda mask, with_timing: evaluate_in_chunks(
+            lambda *a, k: run_chunk(self._run_timed if with_timing else self._run, True, *a, k=k),
+            [c[mask] for c in columns], self.chunk, size, split))

@@ -10,23 +10,33 @@ tilt, a floor contact off the feet or a non-finite state, see :mod:`dcmjax.wbc.k
 Batches are padded to powers of two (``lip.pad_size``) so a few compiled shapes serve all,
 and sharded over ``mesh`` (default: all local devices, :mod:`dcmjax.shard`) as the LIP
 backend's are; on one device nothing changes.
+
+The strategy column decodes as the LIP backend's (:func:`dcmjax.sim.lip.strategy_params`):
+0 ankle, 1 ankle + stepping, 2 ankle + stepping + step-timing adaptation (in ``timing_limits``,
+:class:`dcmjax.TimingLimits`). Timed cells run a rollout of their own (a generator state
+that carries the step durations); the others run exactly the rollout they always had.
 """
 
 from __future__ import annotations
+
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .common import Push, check_push_setting, evaluate_in_chunks
+from .common import Push, check_push_setting, evaluate_in_chunks, merge_parts
 from .lip import pad_size
 
 
 class MjxWalkSweepBackend:
+    supports_timing = True  # the ``ankle+step+timing`` strategy (column value 2)
+
     def __init__(self, n_steps: int = 10, push_step: int = 3, push_time: float = 0.05, duration: float = 0.1,
                  settle: float = 3.0, chunk: int = 1024, t_ss: float | None = None, t_ds: float | None = None,
                  k_xi: float | None = None, mesh=None, split_batches: bool | None = None, robot="toro",
-                 step_length: float | None = None, params=None, one_shape: bool = False, push_times=None, **tsc):
+                 step_length: float | None = None, params=None, one_shape: bool = False, push_times=None,
+                 timing_limits=None, **tsc):
         from .. import shard
         from ..robots import load_robot
         from . import mjx_walk_tsc as W
@@ -36,6 +46,8 @@ class MjxWalkSweepBackend:
         self.d0, feet, self.params = W.walk_setup(self.h, n_steps, step_length, t_ss, t_ds, k_xi=k_xi, **tsc)
         if params is not None:
             self.params = params
+        if timing_limits is not None:
+            self.params = self.params._replace(gen=self.params.gen._replace(timing_limits=timing_limits))
         gait = self.params.gen.gait
         # push_times: every push time a later evaluate(..., push_times) may ask for (the run
         # lasts until the latest push + settle; each cell counts falls within its own window)
@@ -52,13 +64,18 @@ class MjxWalkSweepBackend:
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
         self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0, 0))
+        self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True)), mesh,
+                                            in_axes=(0, 0, 0, 0))
         self._W = W
 
-    def _one(self, stepping, direction, impulse, t_push):
+    def _one(self, strategy, direction, impulse, t_push, timed=False):
+        """One cell: ``strategy`` v -> stepping = min(v, 1), timing on where v > 1.5."""
         dtype = self.d0.qpos.dtype
-        p = self.params._replace(gen=self.params.gen._replace(stepping=stepping),
-                                 push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
-        res, _ = self._W.rollout(self.h, p, self.feet, self.n_ticks, self.d0, record=False)
+        v = jnp.asarray(strategy)
+        gen = self.params.gen._replace(stepping=jnp.minimum(v, 1.0) if timed else v,
+                                       timing=jnp.where(v > 1.5, 1.0, 0.0).astype(v.dtype) if timed else 0.0)
+        p = self.params._replace(gen=gen, push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
+        res, _ = self._W.rollout(self.h, p, self.feet, self.n_ticks, self.d0, record=False, timed=timed)
         return res
 
     def evaluate(self, stepping, directions, impulses, push_times=None) -> dict:
@@ -71,18 +88,29 @@ class MjxWalkSweepBackend:
         feet = np.asarray(self.feet)[None, :, :2]
         t_abs = np.full(len(directions), self.t_push) if push_times is None else self.t_ss0 + np.asarray(push_times)
 
-        def run_chunk(st, di, im, tp, k):
+        def run_chunk(run, with_timing, st, di, im, tp, k):
             cast = lambda a: jnp.asarray(a, dtype)
-            r = self._run(cast(st), cast(di), cast(im), cast(tp))
+            r = run(cast(st), cast(di), cast(im), cast(tp))
             change = np.linalg.norm(np.asarray(r.footsteps)[:, :, :2] - feet, axis=-1)
             t_fall = np.asarray(r.t_fall)[:k] - tp[:k]
-            return {"recovered": ~(t_fall < self.settle), "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
-                    "max_xi_error": np.asarray(r.xi_err_max)[:k], "max_footstep_change": change.max(axis=1)[:k]}
+            out = {"recovered": ~(t_fall < self.settle), "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
+                   "max_xi_error": np.asarray(r.xi_err_max)[:k], "max_footstep_change": change.max(axis=1)[:k]}
+            if with_timing:  # the largest change of a single-support duration, signed [s]
+                ch = np.asarray(r.ss_change)[:k]
+                out["ss_change"] = ch[np.arange(k), np.argmax(np.abs(ch), axis=1)]
+            return out
 
         size = lambda k: shard.round_up(self.chunk if self.one_shape else pad_size(k, self.chunk, smallest=16),
                                         self._run.n_devices)
         split = 16 if self.split_batches and not self.one_shape else 0  # see LipSweepBackend
-        return evaluate_in_chunks(run_chunk, (stepping, directions, impulses, t_abs), self.chunk, size, split)
+        columns = [np.asarray(c, float) for c in (stepping, directions, impulses, t_abs)]
+        timed = columns[0] > 1.5
+        if not timed.any():  # the paper's strategies only: exactly the rollout they always had
+            return evaluate_in_chunks(lambda *a, k: run_chunk(self._run, False, *a, k=k), columns, self.chunk, size,
+                                      split)
+        return merge_parts(timed, lambda mask, with_timing: evaluate_in_chunks(
+            lambda *a, k: run_chunk(self._run_timed if with_timing else self._run, True, *a, k=k),
+            [c[mask] for c in columns], self.chunk, size, split))
 
     @classmethod
     def from_args(cls, a, robot=None, push_times=None):
@@ -91,4 +119,13 @@ class MjxWalkSweepBackend:
                    chunk=a.chunk, t_ss=a.t_ss, t_ds=a.t_ds, k_xi=a.k_xi, step_length=a.step_length,
                    robot=robot if robot is not None else a.robot,
                    split_batches=False if getattr(a, "pad_batches", False) else None,
-                   one_shape=bool(getattr(a, "one_shape", False)), push_times=push_times)
+                   one_shape=bool(getattr(a, "one_shape", False)), push_times=push_times,
+                   timing_limits=timing_limits_of(a))
+
+
+def timing_limits_of(a):
+    """``--timing-limits`` of a sweep command's options (None: the library's default)."""
+    from ..timing import TimingLimits
+
+    v = getattr(a, "timing_limits", None)
+    return None if v is None else TimingLimits(*map(float, v)).validate()

@@ -39,6 +39,7 @@ class TscTrace(NamedTuple):
     swing: jnp.ndarray  # (3,) swing-foot site in single support (the stance foot's otherwise)
     swing_error: jnp.ndarray  # (2,) r - r_ref fed to the generator
     qpos: jnp.ndarray  # (nq,) the state this tick's control saw (for rendering)
+    ss_duration: jnp.ndarray = None  # the current step's single support [s] (re-timed or planned)
 
 
 class TscResult(NamedTuple):
@@ -52,6 +53,7 @@ class TscResult(NamedTuple):
     footsteps: jnp.ndarray
     final_xi_error: jnp.ndarray  # |xi - xi_ref| at the last tick [m] (inf after a fall)
     ok_ticks: jnp.ndarray  # ticks before any fall (the count behind xi_err_rms)
+    ss_change: jnp.ndarray = None  # (n+1,) change of each step's single support [s] (zeros: planned timing)
 
 
 def landed_footsteps(trace: TscTrace, gait: Gait, n: int):

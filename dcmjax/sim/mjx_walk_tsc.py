@@ -22,7 +22,8 @@ from the tasks of :mod:`dcmjax.wbc`:
 6. **swing leg**: J_p^T (Kp e + Kd e_dot) + J_r^T (K_o e_o - D_o omega) to a min-jerk
    path from the lift-off point to the generator's adjusted footstep, reached at
    ``sw_frac`` T_SS, height ``lift``; after touchdown the swing PD fades out over
-   ``t_blend`` while the foot takes load;
+   ``t_blend`` while the foot takes load; with step-timing adaptation (``timed``) the
+   path follows the re-timed touchdown (:func:`_swing_progress`);
 7. **posture**: + qfrc_bias (gravity and Coriolis compensation of every joint) + joint
    PD to the keyframe (weak on the legs, the robot's hold gains elsewhere); clipped to
    the motor limits.
@@ -57,16 +58,16 @@ import numpy as np
 from .. import polygon
 from ..dcm import DOUBLE, SINGLE, phase_at, straight_walk, walk_duration
 from ..gait import FootShape, Gait
-from ..generator import GeneratorInputs, GeneratorParams, init_state, tick
+from ..generator import GeneratorInputs, GeneratorParams, init_state, phase_of, ss_durations, tick
 from ..push import StepLimits
 from ..robots import Robot, load_robot
 from ..wbc import ground_force as gf
 from ..wbc import kinematics as kin
 from ..wbc import posture, swing, torso
+from ..wbc.estimate import XI_BUFFER, estimate_dcm, predict_dcm  # noqa: F401 (re-exported)
 from .common import Push, SwingDisturbance, swing_reference
 from .mjx_walk_results import TscResult, TscTrace, as_lip_result, landed_footsteps  # noqa: F401 (re-exported)
 
-XI_BUFFER = 32  # ring buffer of measured DCMs for ``xi_delay`` (62 ms at 2 ms steps)
 
 
 class TscParams(NamedTuple):
@@ -164,19 +165,6 @@ def walk_setup(robot, n_steps: int, step_length: float | None = None, t_ss=None,
     return d0, walk_footsteps(robot, n_steps, length, d0), default_params(robot, t_ss, t_ds, **kw)
 
 
-def predict_dcm(xi_late, cops, n, dt, b):
-    """The DCM ``n`` physics steps after ``xi_late`` (3,): eq. (1) integrated exactly over
-    steps of ``dt`` [s] under the piecewise-constant VRPs ``cops[:n]`` ((m, 2), xy; m >= n,
-    the rest ignored). Each step is xi <- g xi + (1 - g) v with g = exp(dt / b), so after n
-    steps xi_n = g^n xi_0 + sum_i (1 - g) g^(n-1-i) v_i: one weighted sum, no loop. xy only;
-    z is kept. n may be traced."""
-    xi_late, cops = jnp.asarray(xi_late), jnp.asarray(cops)
-    g = jnp.exp(dt / b)
-    i = jnp.arange(cops.shape[0])
-    weight = jnp.where(i < n, (1.0 - g) * g ** (n - 1 - i), 0.0)
-    return xi_late.at[:2].set(g**n * xi_late[:2] + weight @ cops)
-
-
 class _Setup(NamedTuple):
     """Per-rollout constants derived once from the robot and d0."""
 
@@ -188,20 +176,6 @@ class _Setup(NamedTuple):
     lag_steps: jnp.ndarray
     kp_joint: jnp.ndarray  # (nu,)
     kd_joint: jnp.ndarray
-
-
-def _estimate(robot, params, s: _Setup, d, k, xi_buf, cop_buf):
-    """Stage 1: the measured DCM now, and the one the generator sees (late, maybe predicted)."""
-    com, com_vel = kin.com_state(robot, d)
-    v_root = d.qvel[robot.root_vadr:robot.root_vadr + 3]
-    v_est = params.vel_mix * v_root + (1.0 - params.vel_mix) * com_vel
-    xi_now = com + s.b * v_est
-    xi_buf = xi_buf.at[k % XI_BUFFER].set(xi_now)
-    lag = jnp.minimum(s.lag_steps, k)  # before t = lag: the oldest there is
-    xi_late = xi_buf[(k - lag) % XI_BUFFER]
-    cops_since = cop_buf[(k - lag + jnp.arange(XI_BUFFER - 1)) % XI_BUFFER]
-    xi = jnp.where(params.xi_predict > 0.5, predict_dcm(xi_late, cops_since, lag, s.dt, s.b), xi_late)
-    return com, com_vel, v_est, xi_now, xi, xi_buf
 
 
 def _loads(params, gait, ph, cop, pts, corners, stance_foot, new_foot):
@@ -217,18 +191,37 @@ def _loads(params, gait, ph, cop, pts, corners, stance_foot, new_foot):
     return w, jnp.where(in_ss, jnp.broadcast_to(cop, (2, 2)), cops)
 
 
-def _swing_targets(params, s: _Setup, ph, start_xy, target, t, dt, dist_on, sd):
-    """Stage 6 reference: swing-foot position and velocity (3,) (with any stumble offset),
-    the generator's undisturbed r_ref (2,), the landing target (3,)."""
+def _swing_progress(params, s: _Setup, gait, gst, ph, i, u_sw, timed: bool):
+    """Swing progress u in [0, 1] this tick and the next (for the reference velocity): a
+    pair ``(u, u_xy1, u_z1)`` and the progress carried to the next tick. Planned timing:
+    u = t_loc / t_sw, t_sw = ``sw_frac`` T_SS. Re-timed (``timed``): u is carried and
+    advanced by du = dt (1 - u) / (t_sw - t_loc) with t_sw = ``sw_frac`` times the step's
+    current single support, which is t_loc / t_sw exactly while the timing holds and, when
+    a re-timing moves the touchdown, bends the path continuously towards the new time
+    instead of jumping along it."""
+    if not timed:
+        u = ph.local_time / s.t_sw
+        return (u, (ph.local_time + s.dt) / s.t_sw, u + s.dt / s.t_sw), u_sw
+    t_sw = params.sw_frac * ss_durations(gait, gst)[i]
+    rem = jnp.maximum(t_sw - ph.local_time, s.dt)
+    u_next = jnp.where(ph.kind == SINGLE, jnp.minimum(u_sw + s.dt * (1.0 - u_sw) / rem, 1.0), 0.0)
+    return (u_sw, u_next, u_next), u_next
+
+
+def _swing_targets(params, s: _Setup, ph, start_xy, target, t, u3, dist_on, sd):
+    """Stage 6 reference at swing progress ``u3`` (:func:`_swing_progress`): swing-foot
+    position and velocity (3,) (with any stumble offset), the generator's undisturbed
+    r_ref (2,), the swing height, the stumble offset."""
     in_ss = ph.kind == SINGLE
-    u = ph.local_time / s.t_sw
-    xy_gen = swing_reference(start_xy, target, ph.local_time, s.t_sw)
+    dt = s.dt
+    u, u_xy1, u_z1 = u3
+    xy_gen = swing_reference(start_xy, target, u, 1.0)
     off = jnp.where(dist_on, sd.displacement(t), 0.0)
     off1 = jnp.where(dist_on & in_ss, sd.displacement(t + dt), 0.0)
     xy_ref = xy_gen + jnp.where(in_ss, off, 0.0)
-    xy_ref1 = swing_reference(start_xy, target, ph.local_time + dt, s.t_sw) + off1
+    xy_ref1 = swing_reference(start_xy, target, u_xy1, 1.0) + off1
     z_ref = swing.swing_height(u, s.ground, params.lift, params.depth)
-    z_ref1 = swing.swing_height(u + dt / s.t_sw, s.ground, params.lift, params.depth)
+    z_ref1 = swing.swing_height(u_z1, s.ground, params.lift, params.depth)
     p_ref = jnp.concatenate([xy_ref, z_ref[None]])
     v_ref = (jnp.concatenate([xy_ref1, z_ref1[None]]) - p_ref) / dt
     return p_ref, v_ref, xy_gen, z_ref, off
@@ -261,10 +254,13 @@ def _leg_torques(robot, params, d, pts, rots, cops, w, force, moment, p_ref, v_r
     return tau
 
 
-def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True):
+def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True, timed: bool = False):
     """Walk ``footsteps`` (n+1, 3) for ``n_ticks`` physics steps from ``d0``; returns
-    ``(TscResult, TscTrace or None)``. One robot; every parameter traced; ``n_ticks`` and
-    ``record`` static."""
+    ``(TscResult, TscTrace or None)``. One robot; every parameter traced; ``n_ticks``,
+    ``record`` and ``timed`` static. ``timed``: the generator state carries the step
+    durations, so ``params.gen.timing`` > 0 re-times them (step-timing adaptation,
+    :mod:`dcmjax.timing`); the phase, the load split and the swing path then follow the
+    re-timed walk. Without it, the paper's walk exactly."""
     from mujoco import mjx
 
     dtype = d0.qpos.dtype
@@ -284,11 +280,12 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
     inf, zero = jnp.asarray(jnp.inf, dtype), jnp.asarray(0.0, dtype)
 
     def body(carry, k):
-        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf, cop_buf = carry
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf, cop_buf, u_sw = carry
         t = k * dt
-        com, com_vel, v_est, xi_now, xi, xi_buf = _estimate(robot, params, s, d, k, xi_buf, cop_buf)
+        com, com_vel, v_est, xi_now, xi, xi_buf = estimate_dcm(robot, d, k, xi_buf, cop_buf, params.vel_mix,
+                                                               s.lag_steps, params.xi_predict, s.dt, s.b)
         pts, rots = kin.sole_frames(robot, d)
-        ph = phase_at(gait, n, t)
+        ph = phase_of(gait, gst, t)
         in_ss, in_ds = ph.kind == SINGLE, ph.kind == DOUBLE
         i = jnp.clip(ph.step, 1, n - 1)
         swing_foot = (i + 1) % 2
@@ -296,9 +293,11 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         new_foot = (ph.step + 1) % 2  # in a walking DS: the foot that just landed
         start_xy = liftoff[swing_foot]
         # stage 2: the generator, fed the swing error against its last footstep
-        r_ref_old = swing_reference(start_xy, gst.footsteps[jnp.clip(i + 1, 0, n), :2], ph.local_time, s.t_sw)
+        u_old = u_sw if timed else ph.local_time / s.t_sw
+        r_ref_old = swing_reference(start_xy, gst.footsteps[jnp.clip(i + 1, 0, n), :2], u_old, 1.0)
         swing_err = jnp.where(in_ss, pts[swing_foot, :2] - r_ref_old, 0.0)
         gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err))
+        u3, u_sw = _swing_progress(params, s, gait, gst, ph, i, u_sw, timed)
         corners = kin.sole_corners(robot, pts, rots)
         st_c = corners[stance_foot]
         support = jnp.where(in_ss, jnp.concatenate([st_c, jnp.broadcast_to(st_c[-1:], st_c.shape)]),
@@ -312,7 +311,7 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         # stages 5-6: stance and swing legs
         target = gst.footsteps[jnp.clip(i + 1, 0, n), :2]
         dist_on = (ph.step == dist_step) & (sd.start >= 0.0)
-        p_ref, v_ref, xy_gen, z_ref, off = _swing_targets(params, s, ph, start_xy, target, t, dt, dist_on, sd)
+        p_ref, v_ref, xy_gen, z_ref, off = _swing_targets(params, s, ph, start_xy, target, t, u3, dist_on, sd)
         # landing foot in DS: the final swing target, PD fading out
         # (with eq. (27) on, the generator has already moved the footstep to where it landed)
         p_land = jnp.concatenate([target + (1.0 - gp.stumble) * off, (s.ground - params.depth)[None]])
@@ -351,34 +350,36 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
                            out.step, out.kind, w, d.xpos[robot.root], kin.torso_tilt(robot, d), tau, force, fallen,
                            com + s.b * com_vel, out.vrp_ref, out.footsteps, out.index, out.xi_error,
                            out.xi_error_ankle, out.xi_error_step, pts[jnp.where(in_ss, swing_foot, stance_foot)],
-                           swing_err, d.qpos)
+                           swing_err, d.qpos, out.ss_duration)
         return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err, xi_buf,
-                cop_buf), rec
+                cop_buf, u_sw), rec
 
     f0 = pts0[:, :2]
-    carry0 = (d0, init_state(footsteps), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0, zero,
-              jnp.zeros((XI_BUFFER, 3), dtype), jnp.zeros((XI_BUFFER, 2), dtype))
+    carry0 = (d0, init_state(footsteps, timing=timed), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0,
+              zero, jnp.zeros((XI_BUFFER, 3), dtype), jnp.zeros((XI_BUFFER, 2), dtype), zero)
     carry, trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
-    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _ = carry
-    ph = phase_at(gait, n, jnp.minimum(t_fall, n_ticks * dt))
+    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _, _ = carry
+    ph = phase_of(gait, gst, jnp.minimum(t_fall, n_ticks * dt))
+    ss_change = gst.ss_change if timed else jnp.zeros(n + 1, dtype)
     res = TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
-                    gst.footsteps, jnp.where(fallen, inf, last_err), cnt)
+                    gst.footsteps, jnp.where(fallen, inf, last_err), cnt, ss_change)
     return res, trace
 
 _CACHE: dict = {}
 
 
 def walk_rollout(n_steps_sim: int, n_walk_steps: int = 6, step_length: float | None = None,
-                 params: TscParams | None = None, t_ss=None, t_ds=None, robot="toro", record: bool = True, **kw):
+                 params: TscParams | None = None, t_ss=None, t_ds=None, robot="toro", record: bool = True,
+                 timed: bool = False, **kw):
     """Walk ``n_walk_steps`` steps (+ a closing step) for ``n_steps_sim`` physics steps, jitted
-    and cached per (robot, length, record). Returns ``(TscResult, TscTrace or None,
-    footsteps)``; ``kw`` overrides :class:`TscParams` fields."""
+    and cached per (robot, length, record, timed). Returns ``(TscResult, TscTrace or None,
+    footsteps)``; ``kw`` overrides :class:`TscParams` fields; ``timed``: see :func:`rollout`."""
     robot = load_robot(robot)
     d0, feet, p = walk_setup(robot, n_walk_steps, step_length, t_ss, t_ds, **kw)
     params = p if params is None else params
-    key = (id(robot), int(n_steps_sim), feet.shape, bool(record))
+    key = (id(robot), int(n_steps_sim), feet.shape, bool(record), bool(timed))
     if key not in _CACHE:
-        _CACHE[key] = (robot, jax.jit(lambda p_, fs, d: rollout(robot, p_, fs, n_steps_sim, d, record)))
+        _CACHE[key] = (robot, jax.jit(lambda p_, fs, d: rollout(robot, p_, fs, n_steps_sim, d, record, timed)))
     res, tr = _CACHE[key][1](params, feet, d0)
     return res, tr, feet
 

@@ -7,5 +7,6 @@ tasks, each giving a force or torque, combined by the rollouts in :mod:`dcmjax.s
   and the stance legs' torques that make the ground carry it;
 * :mod:`.torso`: the root's orientation moment, and its clip to the sole;
 * :mod:`.swing`: the swing-foot path and the torques that track it;
-* :mod:`.posture`: joint PD to the keyframe (legs weakly, everything else firmly).
+* :mod:`.posture`: joint PD to the keyframe (legs weakly, everything else firmly);
+* :mod:`.estimate`: the measured DCM (velocity mix, an estimator's lag and its compensation).
 """
