@@ -274,13 +274,19 @@ def make_update(objective: Objective, optimizer):
     return update
 
 
-def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: str, postfix=(), progress: bool = True):
-    """The loop both tuners share: ``update(theta, opt_state) -> (theta, opt_state, loss,
+def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: str, postfix=(), progress: bool = True,
+               on_step=None, resume=None):
+    """The loop every tuner shares: ``update(theta, opt_state) -> (theta, opt_state, loss,
     grad_norm, aux)`` per step, ``entry(step, loss, grad_norm, aux, theta, wall_s)`` makes
     the log line for the theta at the start of that step, ``final_entry(theta)`` the last
-    one. Returns (the logged theta with the lowest loss, log)."""
+    one. ``on_step(log, theta, opt_state)``, if given, is called after every step with the
+    next theta and optimizer state (a checkpoint: pass them back as ``resume = (log, theta,
+    opt_state)`` to go on after a kill, see :func:`checkpoint_leaves`). Returns (the logged
+    theta with the lowest loss, log)."""
     log = []
-    it = range(steps)
+    if resume is not None:
+        log, theta, opt_state = list(resume[0]), resume[1], resume[2]
+    it = range(len(log), steps)
     bar = None
     if progress:
         from tqdm import tqdm
@@ -296,10 +302,26 @@ def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: s
         if bar is not None:
             bar.set_postfix({key: f"{e[key]:.4g}" for key in ("loss",) + tuple(postfix)})
         theta = new_theta
+        if on_step is not None:
+            on_step(log, theta, opt_state)
     log.append(final_entry(theta))
     best = min(range(len(log)), key=lambda i: log[i]["loss"])
     dtype = jax.tree_util.tree_leaves(theta)[0].dtype
     return {k: jnp.asarray(v, dtype) for k, v in log[best]["theta"].items()}, log
+
+
+def checkpoint_leaves(tree) -> list:
+    """A pytree (theta, an optax state) as a JSON-ready list of its leaves; rebuild it with
+    :func:`restore_leaves` and a tree of the same structure (e.g. ``opt.init(theta)``)."""
+    return [np.asarray(x).tolist() for x in jax.tree_util.tree_leaves(tree)]
+
+
+def restore_leaves(like, leaves):
+    """The pytree of ``like``'s structure with ``leaves`` (from :func:`checkpoint_leaves`)."""
+    ref, treedef = jax.tree_util.tree_flatten(like)
+    if len(ref) != len(leaves):
+        raise ValueError(f"checkpoint: {len(leaves)} leaves, the optimizer state has {len(ref)}")
+    return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(v, jnp.asarray(r).dtype) for r, v in zip(ref, leaves)])
 
 
 def _lip_entry(k, loss, gnorm, aux, theta, wall):

@@ -245,17 +245,28 @@ def _entry(obj):
     return entry
 
 
-def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None):
+def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None,
+         checkpoint=None, resume=None):
     """The package's optax loop (:func:`dcmjax.tune.optax_loop`) with forward-mode gradients.
+    ``checkpoint(doc)``, if given, gets after every step a JSON-ready dict (``log``,
+    ``theta``, ``opt_state`` leaves); pass such a dict back as ``resume`` to go on from it.
     Returns (best theta, log)."""
     import optax
 
-    from .tune import make_optimizer, optax_loop
+    from .tune import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
 
     theta = from_params(obj.robot) if theta0 is None else theta0
     theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items()}
     vg = value_and_jacfwd(obj) if vg is None else vg
     opt = make_optimizer(lr)
+    state = None
+    if resume is not None:
+        theta_r = {k: jnp.asarray(resume["theta"][k], obj.dtype) for k in theta}
+        state = (resume["log"], theta_r, restore_leaves(opt.init(theta_r), resume["opt_state"]))
+    on_step = None
+    if checkpoint is not None:
+        on_step = lambda log, th, st: checkpoint({"log": log, "theta": {k: float(v) for k, v in th.items()},
+                                                  "opt_state": checkpoint_leaves(st)})
 
     def update(th, st):
         loss, g, aux = vg(th)
@@ -269,4 +280,4 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
         return entry(steps, loss, None, aux, th, 0.0)
 
     return optax_loop(update, theta, opt.init(theta), steps, entry, final_entry, "tune-mjx-walk",
-                      ("foot_length", "k_xi", "vel_mix"), progress)
+                      ("foot_length", "k_xi", "vel_mix"), progress, on_step, state)

@@ -27,6 +27,11 @@ def parse(argv=None):
                     help="mjx-walk: results.json of the robot's walking Fig. 5 sweep (its measured boundary)")
     ap.add_argument("--validate-directions", type=int, default=24,
                     help="mjx-walk: directions of the before/after MJX sweep (0: skip)")
+    ap.add_argument("--heldout", nargs=3, type=float, default=(0.7, 0.2, 0.25), metavar=("T_SS", "T_DS", "PUSH_TIME"),
+                    help="mjx-walk: the held-out validation setting (default 0.7 0.2 0.25 s); see --no-heldout")
+    ap.add_argument("--no-heldout", action="store_true", help="mjx-walk: skip the held-out validation sweeps")
+    ap.add_argument("--lip-params", default=None,
+                    help="mjx-walk: a LIP tuning result (experiments.tune --backend lip) to run on the MJX sweep too")
     ap.add_argument("--steps", type=int, default=50, help="optimizer steps")
     ap.add_argument("--lr", type=float, default=0.1, help="Adam learning rate (in the unconstrained theta)")
     ap.add_argument("--out", default="out/tune", help="output folder")

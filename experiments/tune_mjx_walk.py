@@ -26,21 +26,72 @@ def default_boundary(robot_name: str) -> str:
     return os.path.join(docs, name)
 
 
-def validation_sweep(a, robot, params_file: str | None, out: str, directions: int) -> dict:
-    """The walking MJX sweep, ankle + stepping, with or without tuned parameters."""
+def validation_sweep(a, params_file: str | None, out: str, directions: int, setting=()) -> dict:
+    """The walking MJX sweep, ankle + stepping, with or without tuned parameters; ``setting``:
+    extra fig5 options (e.g. another gait). Resumes from ``out`` (the sweep's cells.jsonl)."""
     from experiments import fig5_polar_sweep
 
     argv = ["--backend", "mjx", "--robot", a.robot, "--directions", str(directions), "--strategies", "ankle+step",
-            "--out", out, "--no-progress"] + (["--mjcf", a.mjcf] if a.mjcf else [])
+            "--out", out, "--no-progress", *setting] + (["--mjcf", a.mjcf] if a.mjcf else [])
     if params_file:
         argv += ["--params", params_file]
     doc = fig5_polar_sweep.main(argv)
     return {"directions_deg": doc["directions_deg"], "ankle+step": doc["max_push_ns"]["ankle+step"]}
 
 
+def compare(before: dict, after: dict, **extra) -> dict:
+    """The before/after record of results.json: values per direction, areas pi mean(J^2)."""
+    worst = float(np.min(np.subtract(after["ankle+step"], before["ankle+step"])))
+    return {**extra, "directions_deg": before["directions_deg"], "before": {"ankle+step": before["ankle+step"]},
+            "after": {"ankle+step": after["ankle+step"]}, "area_before": area(before["ankle+step"]),
+            "area_after": area(after["ankle+step"]), "area_ratio": area(after["ankle+step"]) / max(area(before["ankle+step"]), 1e-9),
+            "worst_change_ns": worst}
+
+
 def area(values) -> float:
     v = np.asarray(values, float)
     return float(np.pi * np.mean(v**2))
+
+
+def run_validations(a, robot, doc: dict, path: str) -> None:
+    """The MJX sweeps that judge the tuning, each written into ``doc`` (and ``path``) as it
+    ends: ``validation`` (the Fig. 5 setting), ``heldout`` (another gait and push time, not
+    in the objective) and ``lip_transfer`` (the LIP tuner's parameters on the same sweep)."""
+    from dcmjax.plot import polar_plot
+
+    n = a.validate_directions
+    sub = lambda name: os.path.join(a.out, name)
+
+    def save():
+        with open(path, "w") as f:
+            json.dump(doc, f, indent=1)
+
+    before = validation_sweep(a, None, sub("sweep_before"), n)
+    after = validation_sweep(a, path, sub("sweep_after"), n)
+    doc["validation"] = v = compare(before, after)
+    save()
+    print(f"validation ({n} directions): area {v['area_before']:.0f} -> {v['area_after']:.0f} "
+          f"(x{v['area_ratio']:.3f}); worst direction {v['worst_change_ns']:+.0f} N s")
+    polar_plot(sub("polar_before_after.png"), np.asarray(before["directions_deg"]),
+               {"ankle+step, before": np.asarray(before["ankle+step"]),
+                "ankle+step, tuned": np.asarray(after["ankle+step"])},
+               title=f"MJX walking {robot.name}: before / after tuning [N s]")
+    if not a.no_heldout:
+        t_ss, t_ds, t_push = a.heldout
+        setting = ["--t-ss", f"{t_ss:g}", "--t-ds", f"{t_ds:g}", "--push-time", f"{t_push:g}"]
+        hb = validation_sweep(a, None, sub("heldout_before"), n, setting)
+        ha = validation_sweep(a, path, sub("heldout_after"), n, setting)
+        doc["heldout"] = h = compare(hb, ha, t_ss=t_ss, t_ds=t_ds, push_time=t_push)
+        save()
+        print(f"held out (T_SS/T_DS {t_ss:g}/{t_ds:g} s, push {t_push:g} s into the single support): area "
+              f"{h['area_before']:.0f} -> {h['area_after']:.0f} (x{h['area_ratio']:.3f}); worst {h['worst_change_ns']:+.0f} N s")
+    if a.lip_params:
+        lt = validation_sweep(a, a.lip_params, sub("sweep_lip_params"), n)
+        doc["lip_transfer"] = t = compare(before, lt, params=json.load(open(a.lip_params))["params"],
+                                          params_file=a.lip_params)
+        save()
+        print(f"LIP-tuned parameters on the MJX sweep: area {t['area_before']:.0f} -> {t['area_after']:.0f} "
+              f"(x{t['area_ratio']:.3f}); worst {t['worst_change_ns']:+.0f} N s")
 
 
 def main_mjx_walk(a):
@@ -85,10 +136,29 @@ def main_mjx_walk(a):
         config["gradient_check"] = {**chk, "direction": direction, "wall_s": time.perf_counter() - t}
         print(f"gradient check (random direction, float64): jvp {chk['jvp']:.8g} fd {chk['fd']:.8g} "
               f"rel_err {chk['rel_err']:.2e}")
-    t_tune = time.perf_counter()
-    theta, log = TW.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress, vg=vg)
-    config["tune_wall_s"] = time.perf_counter() - t_tune
     os.makedirs(a.out, exist_ok=True)
+    ckpt_path = os.path.join(a.out, "checkpoint.json")
+    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes")}))
+    resume = None
+    if os.path.isfile(ckpt_path):
+        ck = json.load(open(ckpt_path))
+        if ck.get("key") == key:
+            resume = ck
+            print(f"resuming from {ckpt_path} after step {len(ck['log'])}")
+        else:
+            print(f"{ckpt_path}: another configuration, starting afresh")
+
+    def checkpoint(doc):  # written after every step: a killed run resumes from here
+        tmp = ckpt_path + ".tmp"
+        with open(tmp, "w") as f:
+            json.dump({"key": key, **doc}, f)
+        os.replace(tmp, ckpt_path)
+
+    t_tune = time.perf_counter()
+    theta, log = TW.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress, vg=vg,
+                         checkpoint=checkpoint, resume=resume)
+    config["tune_wall_s"] = time.perf_counter() - t_tune
+    config["resumed_after_step"] = None if resume is None else len(resume["log"])
     params = TW.export_params(theta, robot)
     path = os.path.join(a.out, "result.json")
     doc = {"params": params, "params_before": TW.export_params(theta0, robot), "log": log, "config": config}
@@ -97,21 +167,7 @@ def main_mjx_walk(a):
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "
           f"{ {k: round(v, 4) for k, v in params.items()} }; tuning {config['tune_wall_s']:.1f} s")
     if a.validate_directions > 0:
-        before = validation_sweep(a, robot, None, os.path.join(a.out, "sweep_before"), a.validate_directions)
-        after = validation_sweep(a, robot, path, os.path.join(a.out, "sweep_after"), a.validate_directions)
-        doc["validation"] = {"directions_deg": before["directions_deg"], "before": {"ankle+step": before["ankle+step"]},
-                             "after": {"ankle+step": after["ankle+step"]}, "area_before": area(before["ankle+step"]),
-                             "area_after": area(after["ankle+step"])}
-        v = doc["validation"]
-        worst = float(np.min(np.subtract(after["ankle+step"], before["ankle+step"])))
-        print(f"validation ({a.validate_directions} directions): area {v['area_before']:.0f} -> {v['area_after']:.0f} "
-              f"(x{v['area_after'] / max(v['area_before'], 1e-9):.3f}); worst direction {worst:+.0f} N s")
-        from dcmjax.plot import polar_plot
-
-        polar_plot(os.path.join(a.out, "polar_before_after.png"), np.asarray(before["directions_deg"]),
-                   {"ankle+step, before": np.asarray(before["ankle+step"]),
-                    "ankle+step, tuned": np.asarray(after["ankle+step"])},
-                   title=f"MJX walking {robot.name}: before / after tuning [N s]")
+        run_validations(a, robot, doc, path)
     config["wall_s"] = time.perf_counter() - t0
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)

@@ -71,3 +71,49 @@ def test_from_params_roundtrip():
         T.from_params(0.20, 0.06)
     with pytest.raises(ValueError, match="k_xi"):
         T.from_params(k_xi=25.0)
+
+
+def test_optax_loop_resumes_from_a_checkpoint_exactly():
+    """A run killed after 2 of 5 steps and resumed from its JSON checkpoint gives the
+    uninterrupted run's log and theta (the optimizer state travels through JSON)."""
+    import json
+
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    from dcmjax.tune import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
+
+    opt = make_optimizer(0.1)
+    f = lambda th: jnp.sum((th["a"] - 1.5) ** 2) + jnp.sum(jnp.cos(3.0 * th["b"]))
+
+    def update(th, st):
+        loss, g = jax.value_and_grad(f)(th)
+        upd, st = opt.update(g, st, th)
+        return optax.apply_updates(th, upd), st, loss, optax.tree.norm(g), {}
+
+    entry = lambda k, loss, gn, aux, th, wall: {"step": k, "loss": float(loss), "theta": {n: float(v) for n, v in th.items()}}
+    final = lambda th: entry(5, f(th), None, {}, th, 0.0)
+    theta0 = {"a": jnp.asarray(0.0), "b": jnp.asarray(0.3)}
+    _, full = optax_loop(update, theta0, opt.init(theta0), 5, entry, final, "t", progress=False)
+
+    saved = {}
+
+    def on_step(log, th, st):
+        if len(log) == 2:
+            saved["doc"] = json.loads(json.dumps({"log": log, "theta": {n: float(v) for n, v in th.items()},
+                                                  "opt_state": checkpoint_leaves(st)}))
+            raise KeyboardInterrupt  # killed here
+
+    try:
+        optax_loop(update, theta0, opt.init(theta0), 5, entry, final, "t", progress=False, on_step=on_step)
+    except KeyboardInterrupt:
+        pass
+    doc = saved["doc"]
+    th = {n: jnp.asarray(v) for n, v in doc["theta"].items()}
+    resume = (doc["log"], th, restore_leaves(opt.init(th), doc["opt_state"]))
+    _, resumed = optax_loop(update, theta0, opt.init(theta0), 5, entry, final, "t", progress=False, resume=resume)
+    assert [e["step"] for e in resumed] == [e["step"] for e in full]
+    np.testing.assert_allclose([e["loss"] for e in resumed], [e["loss"] for e in full], rtol=1e-12)
+    with pytest.raises(ValueError, match="checkpoint"):
+        restore_leaves(opt.init(th), doc["opt_state"][:-1])
