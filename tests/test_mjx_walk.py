@@ -24,6 +24,15 @@ def test_short_walk_does_not_fall_and_huge_push_does(walker):
     assert not r["recovered"][3] and np.isfinite(r["t_fall"][3])  # 300 N s sideways: a fall
 
 
+def test_backend_runs_the_timing_strategy_apart(walker):
+    """Strategy column 2 (ankle+step+timing) runs the timed rollout; columns 0 and 1 the
+    plain one, and a mixed batch reports the re-timing (``ss_change``) of each cell."""
+    r = walker.evaluate(np.array([2.0, 1.0]), np.zeros(2), np.array([30.0, 30.0]))
+    assert r["ss_change"][0] < -0.05  # the capped forward step is shortened
+    assert r["ss_change"][1] == 0.0
+    assert r["max_footstep_change"][0] > 0.01 and r["max_footstep_change"][1] > 0.01
+
+
 @pytest.fixture(scope="module")
 def stumble_runs():
     """Batch of 3 walks at T_SS/T_DS = 0.7/0.2 s, stepping off: the left swing of step 3 is

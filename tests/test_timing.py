@@ -391,5 +391,5 @@ def test_results_carry_the_timing_bound_and_a_backend_without_timing_refuses_the
     head, row = open(tmp_path / "results.csv").read().splitlines()[:2]
     assert head == "direction_deg,ankle,ankle+step,ankle+step+timing,bound,bound_timing" and row == "0,8,18,28,20,30"
     with pytest.raises(SystemExit, match="ankle\\+step\\+timing needs a backend"):
-        fig5_polar_sweep.main(["--backend", "mjx", "--strategies", "ankle,ankle+step+timing", "--directions", "4",
-                               "--out", str(tmp_path / "mjx"), "--no-progress"])
+        fig5_polar_sweep.main(["--backend", "mjx", "--mjx-standing", "--strategies", "ankle,ankle+step+timing",
+                               "--directions", "4", "--out", str(tmp_path / "mjx"), "--no-progress"])

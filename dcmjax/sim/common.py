@@ -134,13 +134,28 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> 
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
-def merge_parts(timed, evaluate_part) -> dict:
-    """Evaluate the cells with and without step timing apart and merge them: ``timed`` (B,)
-    bool; ``evaluate_part(mask, with_timing)`` -> dict of (mask.sum(),) arrays for the cells
-    in ``mask``. Returns the dict of (B,) arrays (keys of either part; zeros elsewhere)."""
+def evaluate_by_timing(run_chunk, run, run_timed, columns, chunk: int, size, split: int = 0) -> dict:
+    """A sweep backend's ``evaluate`` over strategy columns (:data:`dcmjax.sweep.STRATEGIES`):
+    cells with step timing (``columns[0]`` > 1.5) go to ``run_timed``, the others to ``run``,
+    each by :func:`evaluate_in_chunks` as ``run_chunk(run, with_timing, *padded, k=k)``;
+    ``with_timing`` asks for the ``ss_change`` column. Without timed cells, exactly the plain
+    call (the paper's strategies' numbers never depend on whether timing joins a sweep).
+    Returns the dict of (B,) arrays (zeros where a part has no such key)."""
+    timed = np.asarray(columns[0]) > 1.5
+    if not timed.any():
+        return evaluate_in_chunks(lambda *a, k: run_chunk(run, False, *a, k=k), columns, chunk, size, split)
     out = {}
-    for mask, with_timing in ((~timed, False), (timed, True)):
+    for mask, fn in ((~timed, run), (timed, run_timed)):
         if mask.any():
-            for key, v in evaluate_part(mask, with_timing).items():
+            part = evaluate_in_chunks(lambda *a, k, fn=fn: run_chunk(fn, True, *a, k=k), [c[mask] for c in columns],
+                                      chunk, size, split)
+            for key, v in part.items():
                 out.setdefault(key, np.zeros(len(mask), v.dtype))[mask] = v
     return out
+
+
+def largest_ss_change(ss_change, k: int):
+    """(k,) the largest change of a single-support duration in each rollout, signed [s];
+    ``ss_change``: (>= k, n+1)."""
+    ch = np.asarray(ss_change)[:k]
+    return ch[np.arange(k), np.argmax(np.abs(ch), axis=1)]

@@ -39,8 +39,8 @@ from .. import polygon
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
-from .common import (Push, SwingDisturbance, check_push_setting, evaluate_in_chunks, merge_parts, support_polygon,
-                     swing_reference)
+from .common import (Push, SwingDisturbance, check_push_setting, evaluate_by_timing, largest_ss_change,
+                     support_polygon, swing_reference)
 
 
 class LipParams(NamedTuple):
@@ -369,7 +369,6 @@ class LipSweepBackend:
 
         t_abs = np.full(len(directions), self.t_push) if push_times is None else self.t_ss0 + np.asarray(push_times)
         columns = [np.asarray(c, float) for c in (stepping, directions, impulses, t_abs)]
-        timed = columns[0] > 1.5
 
         def run_chunk(run, with_timing, st, di, im, tp, k):
             cast = lambda a: jnp.asarray(a, self.dtype)
@@ -379,16 +378,10 @@ class LipSweepBackend:
                    "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
                    "max_xi_error": np.asarray(r.max_xi_error)[:k],
                    "max_footstep_change": np.asarray(r.footstep_change).max(axis=1)[:k]}
-            if with_timing:  # the largest change of a single-support duration, signed [s]
-                ch = np.asarray(r.ss_change)[:k]
-                out["ss_change"] = ch[np.arange(k), np.argmax(np.abs(ch), axis=1)]
+            if with_timing:
+                out["ss_change"] = largest_ss_change(r.ss_change, k)
             return out
 
         size = lambda k: shard.round_up(self.chunk if self.one_shape else pad_size(k, self.chunk), self._run.n_devices)
         split = 64 if self.split_batches and not self.one_shape else 0
-        if not timed.any():  # the paper's strategies only: exactly the rollout they always had
-            return evaluate_in_chunks(lambda *a, k: run_chunk(self._run, False, *a, k=k), columns, self.chunk, size,
-                                      split)
-        return merge_parts(timed, lambda mask, with_timing: evaluate_in_chunks(
-            lambda *a, k: run_chunk(self._run_timed if with_timing else self._run, True, *a, k=k),
-            [c[mask] for c in columns], self.chunk, size, split))
+        return evaluate_by_timing(run_chunk, self._run, self._run_timed, columns, self.chunk, size, split)

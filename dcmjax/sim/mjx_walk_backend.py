@@ -25,7 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .common import Push, check_push_setting, evaluate_in_chunks, merge_parts
+from .common import Push, check_push_setting, evaluate_by_timing, largest_ss_change
 from .lip import pad_size
 
 
@@ -95,22 +95,15 @@ class MjxWalkSweepBackend:
             t_fall = np.asarray(r.t_fall)[:k] - tp[:k]
             out = {"recovered": ~(t_fall < self.settle), "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
                    "max_xi_error": np.asarray(r.xi_err_max)[:k], "max_footstep_change": change.max(axis=1)[:k]}
-            if with_timing:  # the largest change of a single-support duration, signed [s]
-                ch = np.asarray(r.ss_change)[:k]
-                out["ss_change"] = ch[np.arange(k), np.argmax(np.abs(ch), axis=1)]
+            if with_timing:
+                out["ss_change"] = largest_ss_change(r.ss_change, k)
             return out
 
         size = lambda k: shard.round_up(self.chunk if self.one_shape else pad_size(k, self.chunk, smallest=16),
                                         self._run.n_devices)
         split = 16 if self.split_batches and not self.one_shape else 0  # see LipSweepBackend
         columns = [np.asarray(c, float) for c in (stepping, directions, impulses, t_abs)]
-        timed = columns[0] > 1.5
-        if not timed.any():  # the paper's strategies only: exactly the rollout they always had
-            return evaluate_in_chunks(lambda *a, k: run_chunk(self._run, False, *a, k=k), columns, self.chunk, size,
-                                      split)
-        return merge_parts(timed, lambda mask, with_timing: evaluate_in_chunks(
-            lambda *a, k: run_chunk(self._run_timed if with_timing else self._run, True, *a, k=k),
-            [c[mask] for c in columns], self.chunk, size, split))
+        return evaluate_by_timing(run_chunk, self._run, self._run_timed, columns, self.chunk, size, split)
 
     @classmethod
     def from_args(cls, a, robot=None, push_times=None):
