@@ -462,6 +462,51 @@ display(Markdown("\\n".join(rows)))""",
     """md:With `SMALL` the tuning runs 3 steps on a short horizon, so the parameters barely move and the two curves
 are close; the sweep's resolution (4 N s) is also coarser than the differences. Set `SMALL = False` for the
 50-step tuning and the 1 N s sweep.""",
+    """md:## The walking humanoid (MJX): virtual foot, K_xi and three whole-body gains
+
+On the LIP nothing penalises a large virtual foot or a high gain; on a full body with a real sole, torque limits
+and tracking error the trade-off appears. `dcmjax.tune_walk` tunes the virtual foot, K_xi, the velocity mix of
+the DCM estimate, the trunk orientation stiffness and the swing timing through **walking** MJX rollouts (the
+Fig. 5 setting) with forward-mode gradients (`jax.jacfwd`), as `python -m experiments.tune --backend mjx-walk`
+does. With `SMALL`: one push on a 0.3 s horizon, 2 steps in float64 (a few minutes on a CPU, mostly compiling
+the rollout's jvp); the GPU run's result, validated by the 24-direction MJX sweep, is shown below it when the
+repository holds it (`docs/tune_mjx_walk/<robot>/result.json`).""",
+    """import json
+
+from experiments import tune as tune_cli
+
+walk_args = ["--backend", "mjx-walk", "--robot", "toro", "--no-progress", "--out", str(OUT / "tune_mjx_walk")]
+walk_args += ["--small", "--validate-directions", "0"] if SMALL else ["--steps", "20", "--float32"]
+t0 = time.perf_counter()
+walk = tune_cli.main(walk_args)
+print(f"walking tuner: {time.perf_counter() - t0:.1f} s")
+rows = ["| step | loss | R | D [mm] | falls | foot [cm] | K_xi | vel_mix | k_rot | sw_frac |", "|" + "---|" * 10]
+for e in walk["log"]:
+    rows.append(f"| {e['step']} | {e['loss']:.4f} | {e['robust']:.4f} | {1000 * e['deviation_m']:.2f} | {e['fallen']} | "
+                f"{100 * e['foot_length']:.2f} x {100 * e['foot_width']:.2f} | {e['k_xi']:.2f} | {e['vel_mix']:.3f} | "
+                f"{e['k_rot']:.0f} | {e['sw_frac']:.3f} |")
+display(Markdown("\\n".join(rows)))
+chk = walk["config"].get("gradient_check")
+if chk:
+    print(f"gradient check (float64, random direction): jvp {chk['jvp']:.6g}, central differences {chk['fd']:.6g}, "
+          f"relative error {chk['rel_err']:.1e}")""",
+    """committed = ROOT / "docs" / "tune_mjx_walk" / "toro" / "result.json"
+if committed.is_file():
+    run = json.load(open(committed))
+    v = run["validation"]
+    print(f"GPU run ({run['config']['dtype']}, {run['config']['steps']} steps): recoverable area "
+          f"{v['area_before']:.0f} -> {v['area_after']:.0f} N^2 s^2 (x{v['area_after'] / v['area_before']:.3f})")
+    dirs = np.asarray(v["directions_deg"])
+    polar_plot(str(OUT / "polar_mjx_walk_before_after.png"), dirs,
+               {"ankle+step, robot defaults": np.asarray(v["before"]["ankle+step"]),
+                "ankle+step, tuned": np.asarray(v["after"]["ankle+step"])},
+               title="Max recoverable push [N s], walking MJX humanoid (toro)")
+    display(Image(filename=str(OUT / "polar_mjx_walk_before_after.png")))
+    rows = ["| direction [deg] | defaults | tuned |", "|---|---|---|"]
+    rows += [f"| {d:g} | {a:.0f} | {b:.0f} |" for d, a, b in zip(dirs, v["before"]["ankle+step"], v["after"]["ankle+step"])]
+    display(Markdown("\\n".join(rows)))
+else:
+    print(f"no committed GPU run at {committed}")""",
 ]
 
 
