@@ -429,9 +429,9 @@ def main(argv=None):
         lookat = np.concatenate([xi_ref[:, :2], np.full((len(t), 1), 0.8 * robot.defaults["com_height"])], axis=1)
         extra = lambda ks: dict(lookat=lookat[ks], footsteps=steps[ks], planned=planned)
         err = np.linalg.norm((xi - xi_ref)[:, :2], axis=1)
-        caption = lambda ks, coms: [f"DCM error {100 * e:.1f} cm" + (f", T_SS {t_ss_now[k]:.2f} s"
-                                                                      if a.strategy == "ankle+step+timing" else "")
-                                    for e, k in zip(err[ks], ks)]
+        timed = a.strategy == "ankle+step+timing"
+        caption = lambda ks, coms: [(f"DCM err. {100 * e:.1f} cm, T_SS {t_ss_now[k]:.2f} s" if timed
+                                     else f"DCM error {100 * e:.1f} cm") for e, k in zip(err[ks], ks)]
         name, what = "walk_push", "walked on"
         legend = "white dashed: reference DCM (camera follows it); orange: CoM; boxes: footsteps (orange: adjusted)"
         where = (f"{a.push_time:g} s into the right stance of step 3, T_SS/T_DS = {a.t_ss:g}/{a.t_ds:g} s, "
