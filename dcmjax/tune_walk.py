@@ -193,16 +193,20 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
         se2 = jnp.square(res.xi_err_rms) * res.ok_ticks
         ebar = jnp.sqrt((se2 + (n_ticks - res.ok_ticks) * cfg.err_cap**2) / n_ticks)
         change = jnp.sum(jnp.sqrt(jnp.sum((res.footsteps[:, :2] - feet_j[:, :2]) ** 2, axis=-1) + 1e-18))
-        return ebar, change, res.fallen
+        return ebar, change, res.fallen, res.t_fall
 
     def value(theta):
         theta = {k: cast(v) for k, v in theta.items()}
         params = apply_params(base, to_params(theta, robot))
-        ebar, change, fallen = jax.vmap(one, in_axes=(None, 0, 0))(params, dirs_rad, imps)
-        robust = jnp.sum(jnp.where(small_j, 0.0, jnp.log1p(ebar / cfg.err_scale))) / max(1, len(big))
+        ebar, change, fallen, t_fall = jax.vmap(one, in_axes=(None, 0, 0))(params, dirs_rad, imps)
+        # each push's share of the loss (their sum is the loss; the gradient check reads them)
+        terms = jnp.where(small_j, cfg.w_dev * change / cfg.dev_scale / max(1, len(small)),
+                          jnp.log1p(ebar / cfg.err_scale) / max(1, len(big)))
+        robust = jnp.sum(jnp.where(small_j, 0.0, terms))
         dev = jnp.sum(jnp.where(small_j, change, 0.0)) / max(1, len(small))
         loss = robust + cfg.w_dev * dev / cfg.dev_scale
-        return loss, {"robust": robust, "deviation": dev, "ebar": ebar, "footstep_change": change, "fallen": fallen}
+        return loss, {"robust": robust, "deviation": dev, "ebar": ebar, "footstep_change": change, "fallen": fallen,
+                      "t_fall": t_fall, "terms": terms}
 
     pushes = {"direction_deg": [float(r[0]) for r in rows], "impulse_ns": [float(r[1]) for r in rows],
               "small": is_small.tolist()}
@@ -219,20 +223,37 @@ def value_and_jacfwd(obj: WalkObjective):
 
 def directional_check(obj: WalkObjective, theta, direction, h: float = 1e-4) -> dict:
     """jvp of the loss along ``direction`` (dict like theta) vs the central difference
-    (f(theta + h v) - f(theta - h v)) / 2h, in one jitted call. Run it in float64."""
-    f = lambda th: obj.value(th)[0]
+    (f(theta + h v) - f(theta - h v)) / 2h, in one jitted call. Run it in float64.
+
+    The loss is piecewise smooth: where a push falls at theta + h v and not at theta - h v
+    (or at another tick) the difference measures a jump, not a derivative. So the check is
+    also made per push: ``smooth`` compares the jvp and the difference of the sum of the
+    pushes whose fall outcome and fall tick are the same at both ends (``n_smooth`` of
+    ``n_pushes``), ``per_push_max_rel_err`` the worst of them one by one (pushes with a
+    derivative above 1e-6)."""
     theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items()}
     v = {k: jnp.asarray(direction.get(k, 0.0), obj.dtype) for k in theta}
+    terms = lambda th: obj.value(th)[1]["terms"]
 
     @jax.jit
     def both(th, v):
-        _, jvp = jax.jvp(f, (th,), (v,))
-        plus = f({k: th[k] + h * v[k] for k in th})
-        minus = f({k: th[k] - h * v[k] for k in th})
-        return jvp, (plus - minus) / (2 * h)
+        _, jvp = jax.jvp(terms, (th,), (v,))
+        _, a_plus = obj.value({k: th[k] + h * v[k] for k in th})
+        _, a_minus = obj.value({k: th[k] - h * v[k] for k in th})
+        return jvp, a_plus, a_minus
 
-    ad, fd = (float(x) for x in both(theta, v))
-    return {"jvp": ad, "fd": fd, "abs_err": abs(ad - fd), "rel_err": abs(ad - fd) / max(abs(fd), 1e-12), "h": h}
+    jvp, a_plus, a_minus = jax.tree_util.tree_map(np.asarray, both(theta, v))
+    fd = (a_plus["terms"] - a_minus["terms"]) / (2 * h)
+    same = (a_plus["fallen"] == a_minus["fallen"]) & (a_plus["t_fall"] == a_minus["t_fall"])
+    ad_all, fd_all = float(jvp.sum()), float(fd.sum())
+    ad_s, fd_s = float(jvp[same].sum()), float(fd[same].sum())
+    big = same & (np.abs(fd) > 1e-6)
+    per = np.abs(jvp[big] - fd[big]) / np.abs(fd[big])
+    return {"jvp": ad_all, "fd": fd_all, "abs_err": abs(ad_all - fd_all),
+            "rel_err": abs(ad_all - fd_all) / max(abs(fd_all), 1e-12), "h": h,
+            "n_pushes": int(len(same)), "n_smooth": int(same.sum()),
+            "smooth": {"jvp": ad_s, "fd": fd_s, "rel_err": abs(ad_s - fd_s) / max(abs(fd_s), 1e-12)},
+            "per_push_max_rel_err": float(per.max()) if per.size else None}
 
 
 def _entry(obj):

@@ -110,6 +110,8 @@ def main_mjx_walk(a):
             cfg = cfg._replace(directions=a.directions)
         if a.horizon is not None:
             cfg = cfg._replace(horizon=a.horizon)
+        if a.w_dev is not None:
+            cfg = cfg._replace(w_dev=a.w_dev)
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
@@ -135,7 +137,9 @@ def main_mjx_walk(a):
         chk = TW.directional_check(obj, theta0, direction, h=1e-4)
         config["gradient_check"] = {**chk, "direction": direction, "wall_s": time.perf_counter() - t}
         print(f"gradient check (random direction, float64): jvp {chk['jvp']:.8g} fd {chk['fd']:.8g} "
-              f"rel_err {chk['rel_err']:.2e}")
+              f"rel_err {chk['rel_err']:.2e}; on the {chk['n_smooth']} of {chk['n_pushes']} pushes whose fall "
+              f"outcome is the same at theta +- h: rel_err {chk['smooth']['rel_err']:.2e} (worst push "
+              f"{chk['per_push_max_rel_err'] if chk['per_push_max_rel_err'] is None else format(chk['per_push_max_rel_err'], '.2e')})")
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes")}))

@@ -54,3 +54,4 @@ def test_jvp_matches_central_differences(small_objective):
     print(chk)
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-4  # a real, nonzero derivative
     assert chk["rel_err"] < 1e-4, chk
+    assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["smooth"]["rel_err"] < 1e-4, chk
