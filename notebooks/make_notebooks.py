@@ -469,8 +469,8 @@ and tracking error the trade-off appears. `dcmjax.tune_walk` tunes the virtual f
 the DCM estimate, the trunk orientation stiffness and the swing timing through **walking** MJX rollouts (the
 Fig. 5 setting) with forward-mode gradients (`jax.jacfwd`), as `python -m experiments.tune --backend mjx-walk`
 does. With `SMALL`: one push on a 0.3 s horizon, 2 steps in float64 (a few minutes on a CPU, mostly compiling
-the rollout's jvp); the GPU run's result, validated by the 24-direction MJX sweep, is shown below it when the
-repository holds it (`docs/tune_mjx_walk/<robot>/result.json`).""",
+the rollout's jvp); the committed full run's result (`docs/tune_mjx_walk/toro/result.json`, 16 steps on a
+2 s horizon), validated by the 24-direction MJX sweep, is shown below it.""",
     """import json
 
 from experiments import tune as tune_cli
@@ -494,7 +494,7 @@ if chk:
 if committed.is_file():
     run = json.load(open(committed))
     v = run["validation"]
-    print(f"GPU run ({run['config']['dtype']}, {run['config']['steps']} steps): recoverable area "
+    print(f"committed run ({run['config']['dtype']}, {run['config']['steps']} steps): recoverable area "
           f"{v['area_before']:.0f} -> {v['area_after']:.0f} N^2 s^2 (x{v['area_after'] / v['area_before']:.3f})")
     dirs = np.asarray(v["directions_deg"])
     polar_plot(str(OUT / "polar_mjx_walk_before_after.png"), dirs,
@@ -506,7 +506,7 @@ if committed.is_file():
     rows += [f"| {d:g} | {a:.0f} | {b:.0f} |" for d, a, b in zip(dirs, v["before"]["ankle+step"], v["after"]["ankle+step"])]
     display(Markdown("\\n".join(rows)))
 else:
-    print(f"no committed GPU run at {committed}")""",
+    print(f"no committed run at {committed}")""",
 ]
 
 
