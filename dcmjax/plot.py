@@ -15,6 +15,17 @@ def _figure(figsize):
     return fig
 
 
+def save_figure(fig, path, title: str, dpi: int = 110, rect=None):
+    """Title, lay out (within ``rect`` if given), write to ``path`` and close ``fig``: the
+    last lines every figure script shares."""
+    import matplotlib.pyplot as plt
+
+    fig.suptitle(title)
+    fig.tight_layout(**({} if rect is None else {"rect": rect}))
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+
+
 def polar_plot(path, directions_deg, curves: dict, bound=None, title="Maximum recoverable push [N s]", styles=None,
                bound_timing=None):
     """Polar plot of max recoverable impulse per direction; 0 deg = forward (up), 90 = left.

@@ -37,6 +37,8 @@ def draw(path, params, feet, t_push, res):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from dcmjax.plot import save_figure
     from matplotlib.patches import Polygon
 
     import dcmjax as d
@@ -94,11 +96,8 @@ def draw(path, params, feet, t_push, res):
         a2.set_ylabel(f"{lab} [m]")
         a2.set_xlabel("t [s] (grey: double support)")
         a2.legend(fontsize=7, ncol=5, loc="upper left")
-    fig.suptitle(f"Push recovery while walking (LIP, T_SS/T_DS = {float(params.gen.gait.t_ss)}/{float(params.gen.gait.t_ds)} s): "
-                 f"recovered = {bool(res.recovered)}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, f"Push recovery while walking (LIP, T_SS/T_DS = {float(params.gen.gait.t_ss)}/"
+                f"{float(params.gen.gait.t_ds)} s): recovered = {bool(res.recovered)}", dpi=120)
 
 
 def main(argv=None):

@@ -159,6 +159,8 @@ def draw(path, params, feet, pushes, res, tr, st, info, model="LIP"):
     import jax
     import matplotlib.pyplot as plt
 
+    from dcmjax.plot import save_figure
+
     import dcmjax as d
 
     gait = params.gen.gait
@@ -244,11 +246,9 @@ def draw(path, params, feet, pushes, res, tr, st, info, model="LIP"):
 
     note = "\n".join(textwrap.wrap(note.replace("\n", " "), 150))
     fig.text(0.5, 0.004, note, ha="center", va="bottom", fontsize=9, color="darkgreen" if ad["ankle_only"] else "darkred")
-    fig.suptitle(f"Two backward pushes while walking ({model}, step {float(feet[3, 0] - feet[2, 0]):.3f} m, T_SS/T_DS = {float(gait.t_ss)}/{float(gait.t_ds)} s): "
-                 f"recovered = {bool(res.recovered)}, max DCM error {100 * float(res.max_xi_error):.1f} cm")
-    fig.tight_layout(rect=(0, 0.045, 1, 1))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, f"Two backward pushes while walking ({model}, step {float(feet[3, 0] - feet[2, 0]):.3f} m, "
+                f"T_SS/T_DS = {float(gait.t_ss)}/{float(gait.t_ds)} s): recovered = {bool(res.recovered)}, "
+                f"max DCM error {100 * float(res.max_xi_error):.1f} cm", dpi=110, rect=(0, 0.045, 1, 1))
 
 
 def main(argv=None):

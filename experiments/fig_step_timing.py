@@ -71,6 +71,8 @@ def draw(path, params, feet, t_push, res, push_step=3, impulse=40.0):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from dcmjax.plot import save_figure
     from matplotlib.patches import Polygon
 
     import dcmjax as d
@@ -153,13 +155,10 @@ def draw(path, params, feet, t_push, res, push_step=3, impulse=40.0):
     a3.set_ylabel("x [m]")
     a3.legend(fontsize=7, loc="upper left")
     s = summary(params, feet, t_push, res, push_step)
-    fig.suptitle(f"Step-timing adaptation on the LIP (T_SS/T_DS 0.5/0.1 s): ankle + stepping "
-                 f"{'recovers' if s[0]['recovered'] else 'falls'} (step {s[0]['step_x']:.2f} m in "
-                 f"{s[0]['t_ss']:.2f} s); with timing it {'recovers' if s[1]['recovered'] else 'falls'} "
-                 f"(step {s[1]['step_x']:.2f} m in {s[1]['t_ss']:.2f} s)")
-    fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, f"Step-timing adaptation on the LIP (T_SS/T_DS 0.5/0.1 s): ankle + stepping "
+                f"{'recovers' if s[0]['recovered'] else 'falls'} (step {s[0]['step_x']:.2f} m in "
+                f"{s[0]['t_ss']:.2f} s); with timing it {'recovers' if s[1]['recovered'] else 'falls'} "
+                f"(step {s[1]['step_x']:.2f} m in {s[1]['t_ss']:.2f} s)", dpi=110, rect=(0, 0, 1, 0.96))
 
 
 def main(argv=None):
