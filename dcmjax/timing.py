@@ -127,6 +127,12 @@ class TimingLimits(NamedTuple):
         return self
 
 
+def limits_from_option(values) -> "TimingLimits | None":
+    """A command's ``--timing-limits MIN_SS MAX_SS MIN_REMAINING`` as checked
+    :class:`TimingLimits`, or None where the option was not given."""
+    return None if values is None else TimingLimits(*map(float, values)).validate()
+
+
 def nominal_durations(gait: Gait, n_footsteps: int):
     """``t_ss_steps`` (n+1,) of the plain walk: every entry ``gait.t_ss``."""
     return jnp.full((n_footsteps,), jnp.asarray(gait.t_ss, dtype=jnp.result_type(float)))

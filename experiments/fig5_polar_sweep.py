@@ -103,9 +103,9 @@ def lip_params_from_args(a):
 def timing_limits_from_args(a):
     """The :class:`dcmjax.TimingLimits` of ``--timing-limits`` (default: the library's)."""
     import dcmjax as d
+    from dcmjax.timing import limits_from_option
 
-    v = getattr(a, "timing_limits", None)
-    return d.TimingLimits() if v is None else d.TimingLimits(*map(float, v)).validate()
+    return limits_from_option(getattr(a, "timing_limits", None)) or d.TimingLimits()
 
 
 TIMING = "ankle+step+timing"

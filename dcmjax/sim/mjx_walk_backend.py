@@ -25,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..timing import limits_from_option
 from .common import Push, check_push_setting, evaluate_by_timing, largest_ss_change
 from .lip import pad_size
 
@@ -113,12 +114,4 @@ class MjxWalkSweepBackend:
                    robot=robot if robot is not None else a.robot,
                    split_batches=False if getattr(a, "pad_batches", False) else None,
                    one_shape=bool(getattr(a, "one_shape", False)), push_times=push_times,
-                   timing_limits=timing_limits_of(a))
-
-
-def timing_limits_of(a):
-    """``--timing-limits`` of a sweep command's options (None: the library's default)."""
-    from ..timing import TimingLimits
-
-    v = getattr(a, "timing_limits", None)
-    return None if v is None else TimingLimits(*map(float, v)).validate()
+                   timing_limits=limits_from_option(getattr(a, "timing_limits", None)))
