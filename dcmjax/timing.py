@@ -80,7 +80,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._validate import check_positive, check_shape, checked_jit
+from ._validate import check_nonnegative, check_positive, check_shape, checked_jit
 from .dcm import (
     DOUBLE,
     SINGLE,
@@ -107,16 +107,21 @@ class TimingLimits(NamedTuple):
     max_ss: longest single support.
     min_remaining: shortest remaining swing time a re-timing may ask for (the swing foot
         needs some time to reach a new target); the stored timing is always allowed.
+    min_gain: hysteresis [m, footstep space]: a re-timing must lower the residual
+        max(r(u), 0) of the rule by more than this (0: any gain, the exact rule). On a
+        robot whose DCM is measured with noise, a small margin stops the timing from
+        jumping between the ends of its range where r is nearly flat.
     """
 
     min_ss: float = 0.3
     max_ss: float = 0.7
     min_remaining: float = 0.1
+    min_gain: float = 0.0
 
     def validate(self) -> "TimingLimits":
         for name in self._fields:
             check_shape(f"timing_limits.{name}", getattr(self, name), ())
-            check_positive(f"timing_limits.{name}", getattr(self, name))
+            (check_nonnegative if name == "min_gain" else check_positive)(f"timing_limits.{name}", getattr(self, name))
         lo, hi = np.asarray(self.min_ss), np.asarray(self.max_ss)
         try:
             bad = bool(lo > hi)
@@ -128,9 +133,13 @@ class TimingLimits(NamedTuple):
 
 
 def limits_from_option(values) -> "TimingLimits | None":
-    """A command's ``--timing-limits MIN_SS MAX_SS MIN_REMAINING`` as checked
+    """A command's ``--timing-limits MIN_SS MAX_SS MIN_REMAINING [MIN_GAIN]`` as checked
     :class:`TimingLimits`, or None where the option was not given."""
-    return None if values is None else TimingLimits(*map(float, values)).validate()
+    if values is None:
+        return None
+    if len(values) not in (3, 4):
+        raise ValueError(f"--timing-limits: expected MIN_SS MAX_SS MIN_REMAINING [MIN_GAIN], got {len(values)} values")
+    return TimingLimits(*map(float, values)).validate()
 
 
 def nominal_durations(gait: Gait, n_footsteps: int):

@@ -73,7 +73,7 @@ def limit_box(limits: StepLimits, side):
 
 
 def retime_single_support(err_w, d_plan, k_step, alpha0, footstep_xy, stance, side_reference_xy,
-                          foot_vertices, limits: StepLimits, tau_cur, tau_lo, tau_hi, b) -> Retiming:
+                          foot_vertices, limits: StepLimits, tau_cur, tau_lo, tau_hi, b, min_gain=0.0) -> Retiming:
     """The timing rule of the module docstring, in closed form (one sample; vmap for many).
 
     err_w: (2,) xi - w_i, the measured DCM relative to the current VRP waypoint [m];
@@ -81,7 +81,9 @@ def retime_single_support(err_w, d_plan, k_step, alpha0, footstep_xy, stance, si
     alpha0: alpha_DS,0; footstep_xy: (2,) the stored adjustable footstep p_{i+1};
     stance: (3,) the stance foot (x, y, yaw); side_reference_xy: (2,) decides the swing
     side as in :func:`limit_footstep`; foot_vertices: (N, 2) virtual foot (stance-foot
-    frame); tau_cur, tau_lo, tau_hi: current remaining time and its bounds [s]; b [s].
+    frame); tau_cur, tau_lo, tau_hi: current remaining time and its bounds [s]; b [s];
+    min_gain: the re-timing must lower max(r, 0) by more than this [m]
+    (:class:`dcmjax.TimingLimits`).
     """
     dtype = jnp.result_type(err_w, foot_vertices)
     rot = polygon.rotation(stance[2])
@@ -123,7 +125,8 @@ def retime_single_support(err_w, d_plan, k_step, alpha0, footstep_xy, stance, si
     tol = jax.lax.stop_gradient(64 * jnp.finfo(dtype).eps * (jnp.max(jnp.abs(alpha)) + jnp.max(jnp.abs(beta)) * u_cur))
     ok_now = r(u_cur) <= tol
     u_new = jnp.where(feasible, u_feas, u_best)
-    changed = ~ok_now & (u_new != u_cur)
+    gain = jnp.maximum(r(u_cur), 0.0) - jnp.maximum(r(u_new), 0.0)
+    changed = ~ok_now & (u_new != u_cur) & (gain > min_gain)
     tau = jnp.where(changed, b * jnp.log(jnp.where(changed, u_new, 1.0)), tau_cur)
     u_fin = jnp.where(changed, u_new, u_cur)
     return Retiming(tau, changed, ok_now | feasible, jnp.maximum(r(u_fin), 0.0), jnp.maximum(r(u_cur), 0.0))
@@ -178,7 +181,7 @@ def retime_and_adjust(footsteps_ref, footsteps, gait: Gait, foot: FootShape, lim
     tau_lo, tau_hi = remaining_time_bounds(loc, tau_cur, timing_limits)
     rt = retime_single_support(xi_xy - bd.w_i[:2], bd.xi_ds0_i[:2] - bd.w_i[:2], terms.f_step / g_cur, a0,
                                footsteps[idx, :2], stance, footsteps[idx, :2], foot.vertices, limits,
-                               tau_cur, tau_lo, tau_hi, b)
+                               tau_cur, tau_lo, tau_hi, b, timing_limits.min_gain)
     on = active & (ph.kind == SINGLE) & (terms.index >= 0)
     changed = on & rt.changed
     t_new = jnp.where(changed, loc + rt.tau, t_i)

@@ -38,10 +38,11 @@ def build_parser(doc=__doc__):
     ap.add_argument("--max-impulse", type=float, default=80.0, help="largest impulse tried [N s]")
     ap.add_argument("--strategies", default="ankle,ankle+step",
                     help="comma list of: ankle, ankle+step, ankle+step+timing (LIP and walking MJX backends)")
-    ap.add_argument("--timing-limits", type=float, nargs=3, default=argparse.SUPPRESS,
-                    metavar=("MIN_SS", "MAX_SS", "MIN_REMAINING"),
+    ap.add_argument("--timing-limits", type=float, nargs="+", default=argparse.SUPPRESS,
+                    metavar="MIN_SS MAX_SS MIN_REMAINING [MIN_GAIN]",
                     help="step-timing adaptation: shortest and longest single support and shortest remaining "
-                         "swing time a re-timing may ask for [s] (default: dcmjax.TimingLimits(), 0.3 0.7 0.1)")
+                         "swing time a re-timing may ask for [s], and optionally the residual a re-timing must "
+                         "gain [m] (default: dcmjax.TimingLimits(), 0.3 0.7 0.1 0)")
     ap.add_argument("--chunk", type=int, default=None, help="rollouts per batched call (default 2048)")
     ap.add_argument("--coarse-group", type=int, default=None,
                     help="coarse levels per pass, 0 = all in one pass (same result; default: 4 on a CPU, 0 otherwise)")

@@ -211,6 +211,38 @@ def test_feasible_location_and_timing_leave_the_error_on_the_ankle_set_boundary(
         assert np.all(np.asarray(a.retiming.residual)[bad] <= grid.min(axis=1) + 1e-9)
 
 
+def test_min_gain_keeps_the_timing_unless_the_residual_falls_by_more_than_it():
+    """The hysteresis of TimingLimits.min_gain: a re-timing happens only where it lowers the
+    residual by more than the margin, and then it is the exact rule's; 0 is the exact rule."""
+    feet, T, plan, t = _setting()
+    rng = np.random.default_rng(1)
+    errs = jnp.asarray(rng.normal(size=(N_ERR, 2)) * rng.uniform(0.005, 0.25, size=(N_ERR, 1)))
+    ref = d.dcm_at_timed(plan, GAIT, T, t).xi
+
+    @jax.jit
+    def rule(tl):
+        return jax.vmap(lambda e: d.timed_step_adjustment.raw(plan, GAIT, FOOT, LIM, tl, T, t, ref.at[:2].add(e)))(errs)
+
+    exact, zero = rule(TL), rule(TL._replace(min_gain=0.0))
+    np.testing.assert_array_equal(np.asarray(exact.t_ss), np.asarray(zero.t_ss))
+    gain = np.asarray(exact.retiming.residual_current) - np.asarray(exact.retiming.residual)
+    ch0 = np.asarray(exact.retiming.changed)
+    margin = float(np.median(gain[ch0]))  # splits the exact rule's re-timings in two
+    held = rule(TL._replace(min_gain=margin))
+    ch = np.asarray(held.retiming.changed)
+    assert ch.sum() >= 4 and (ch0 & ~ch).sum() >= 4
+    np.testing.assert_array_equal(ch, ch0 & (gain > margin))
+    np.testing.assert_allclose(np.asarray(held.t_ss)[ch], np.asarray(exact.t_ss)[ch], rtol=1e-14)
+    np.testing.assert_array_equal(np.asarray(held.t_ss)[~ch], 0.5)
+    assert np.all(np.asarray(held.retiming.residual)[~ch] == np.asarray(held.retiming.residual_current)[~ch])
+    with pytest.raises(ValueError, match="timing_limits.min_gain"):
+        d.TimingLimits(min_gain=-0.01).validate()
+    assert tm.limits_from_option(["0.3", "0.7", "0.1"]).min_gain == 0.0
+    assert tm.limits_from_option([0.3, 0.7, 0.1, 0.02]).min_gain == 0.02
+    with pytest.raises(ValueError, match="--timing-limits"):
+        tm.limits_from_option([0.3, 0.7])
+
+
 @jax.jit
 def _residuals(feet, t, loc, errs, taus):
     """r(u) at the current timing for every (error, remaining time): the residual_current of
