@@ -139,6 +139,22 @@ def apply_params(base, p: dict):
     return base._replace(gen=gen, **fields)
 
 
+def load_params_for(path: str, robot, field: str = "params") -> dict:
+    """The ``params`` of a tuning result (``experiments.tune``, either backend) checked
+    against ``robot``: ValueError naming ``field`` where the file lacks them or the virtual
+    foot (full length x width [m]) does not fit strictly inside the robot's sole."""
+    try:
+        p = json.load(open(path))["params"]
+        length, width = float(p["foot_length"]), float(p["foot_width"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{field}: {path} is not a tuning result with params.foot_length/foot_width ({e})") from None
+    sole = robot.defaults["sole"]
+    if not (length < sole[0] and width < sole[1]):
+        raise ValueError(f"{field}: the tuned virtual foot {length:.3f} x {width:.3f} m does not fit inside "
+                         f"{robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m ({path})")
+    return p
+
+
 def boundary_of(results_json: str, directions_deg) -> np.ndarray:
     """The measured max recoverable push with stepping [N s] at ``directions_deg``,
     interpolated (periodically) from a Fig. 5 results.json."""

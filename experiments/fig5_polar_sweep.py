@@ -164,14 +164,9 @@ def make_backend(a, robot, push_times=None):
 
     backend = MjxWalkSweepBackend.from_args(a, robot, push_times=push_times)
     if a.params:  # tuned parameters (experiments.tune, either backend): the virtual foot, K_xi, controller gains
-        from dcmjax.tune_walk import apply_params
+        from dcmjax.tune_walk import apply_params, load_params_for
 
-        tuned = json.load(open(a.params))["params"]
-        sole = robot.defaults["sole"]
-        if not (tuned["foot_length"] < sole[0] and tuned["foot_width"] < sole[1]):
-            raise ValueError(f"params: the tuned virtual foot {tuned['foot_length']:.3f} x {tuned['foot_width']:.3f} m "
-                             f"does not fit inside {robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m")
-        backend.params = apply_params(backend.params, tuned)
+        backend.params = apply_params(backend.params, load_params_for(a.params, backend.h))
     return backend
 
 

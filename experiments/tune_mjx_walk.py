@@ -116,6 +116,8 @@ def main_mjx_walk(a):
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
                              f"fig5_polar_sweep --backend mjx --robot {a.robot} first, or pass --boundary)")
+        if a.lip_params:  # checked now, not after the tuning: it must fit this robot's sole
+            TW.load_params_for(a.lip_params, robot, "lip_params")
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)

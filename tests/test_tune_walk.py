@@ -55,3 +55,23 @@ def test_jvp_matches_central_differences(small_objective):
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-4  # a real, nonzero derivative
     assert chk["rel_err"] < 1e-4, chk
     assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["smooth"]["rel_err"] < 1e-4, chk
+
+
+def test_tuned_params_are_checked_against_the_robots_sole(tmp_path):
+    """A tuning result meant for another sole is refused naming the option, before a tuner
+    or sweep runs (the check the mjx-walk tuner makes at start-up for --lip-params)."""
+    import json
+    import os
+
+    toro = load_robot("toro")
+    lip_tuned = os.path.join(os.path.dirname(__file__), "..", "docs", "tune_lip", "tuned.json")
+    ok = TW.load_params_for(lip_tuned, toro, "lip_params")
+    assert ok["foot_length"] < toro.defaults["sole"][0]
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps({"params": {**ok, "foot_length": 1.0}}))
+    with pytest.raises(ValueError, match="lip_params: the tuned virtual foot 1.000"):
+        TW.load_params_for(str(big), toro, "lip_params")
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"log": []}))
+    with pytest.raises(ValueError, match="params: .* is not a tuning result"):
+        TW.load_params_for(str(bad), toro)
