@@ -99,6 +99,10 @@ def main(argv=None):
         if a.steps < 0:
             sys.exit(f"error: steps: must be >= 0, got {a.steps}")
         return main_mjx_walk(a)
+    if a.robot != "toro" or a.mjcf:
+        # the LIP objective is the paper's setting (its sole, boundary and gait), which is toro's
+        sys.exit(f"error: robot: the LIP tuner tunes the paper's setting (toro) only, got --robot {a.robot}"
+                 + (" --mjcf" if a.mjcf else "") + "; use --backend mjx-walk for another robot")
     T = _setup(a)
     cfg = T.SMALL_CONFIG if a.small else T.TuneConfig()
     steps = 3 if a.small else a.steps

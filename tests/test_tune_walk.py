@@ -75,3 +75,12 @@ def test_tuned_params_are_checked_against_the_robots_sole(tmp_path):
     bad.write_text(json.dumps({"log": []}))
     with pytest.raises(ValueError, match="params: .* is not a tuning result"):
         TW.load_params_for(str(bad), toro)
+
+
+def test_lip_tuner_refuses_a_robot_it_would_ignore(capsys):
+    """The LIP tuner's objective is the paper's (toro's) setting: another robot is refused,
+    naming the option, instead of being tuned as toro."""
+    from experiments import tune
+
+    with pytest.raises(SystemExit, match="robot: the LIP tuner tunes the paper's setting"):
+        tune.main(["--backend", "lip", "--robot", "unitree_g1", "--out", "/nonexistent"])
