@@ -70,6 +70,7 @@ Central finite differences agree with autodiff away from those switches
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import time
@@ -101,20 +102,28 @@ def _logit(p):
     return float(np.log(p) - np.log1p(-p))
 
 
-def to_constrained(theta) -> dict:
-    """theta -> {'half_length', 'half_width', 'k_xi'[, 'swing_speed']} (constrained values)."""
+def _half_sole(sole):
+    """(half-length, half-width) [m] of the real foot: ``sole`` (full length, width) or the paper's."""
+    return (L_MAX, W_MAX) if sole is None else (0.5 * float(sole[0]), 0.5 * float(sole[1]))
+
+
+def to_constrained(theta, sole=None) -> dict:
+    """theta -> {'half_length', 'half_width', 'k_xi'[, 'swing_speed']} (constrained values);
+    ``sole``: the real foot (full length, width) [m] the virtual foot stays inside (default:
+    the paper's 19 x 9.5 cm)."""
     s = jax.nn.sigmoid
+    l_max, w_max = _half_sole(sole)
     inner = lambda x: _EPS + (1.0 - 2.0 * _EPS) * s(x)  # in [eps, 1 - eps] even where sigmoid rounds to 0 or 1
-    out = {"half_length": L_MAX * inner(theta["foot_l"]), "half_width": W_MAX * inner(theta["foot_w"]),
+    out = {"half_length": l_max * inner(theta["foot_l"]), "half_width": w_max * inner(theta["foot_w"]),
            "k_xi": K_MIN + (K_MAX - K_MIN) * s(theta["k_xi"])}
     if "swing_speed" in theta:
         out["swing_speed"] = S_MIN + (S_MAX - S_MIN) * s(theta["swing_speed"])
     return out
 
 
-def to_params(theta, base: LipParams) -> LipParams:
+def to_params(theta, base: LipParams, sole=None) -> LipParams:
     """Constrained LipParams from the unconstrained theta (other fields from ``base``)."""
-    c = to_constrained(theta)
+    c = to_constrained(theta, sole)
     dtype = jnp.result_type(base.gen.k_xi)
     foot = FootShape(polygon.rectangle(c["half_length"], c["half_width"]).astype(dtype))
     gen = base.gen._replace(foot=foot, k_xi=(c["k_xi"] * jnp.ones(3)).astype(dtype))
@@ -125,16 +134,17 @@ def to_params(theta, base: LipParams) -> LipParams:
 
 
 def from_params(foot_length: float = 0.10, foot_width: float = 0.06, k_xi: float = 3.0,
-                swing_speed: float | None = None) -> dict:
+                swing_speed: float | None = None, sole=None) -> dict:
     """Initial theta for a virtual foot of FULL length/width [m], gain K_xi [1/s] (and,
     if given, a tuned swing speed [m/s]). Default: the paper's 10 x 6 cm, K_xi = 3."""
-    if not (0 < foot_length < 2 * L_MAX and 0 < foot_width < 2 * W_MAX):
-        raise ValueError(f"foot: must lie strictly inside the real foot {2 * L_MAX} x {2 * W_MAX} m, "
+    l_max, w_max = _half_sole(sole)
+    if not (0 < foot_length < 2 * l_max and 0 < foot_width < 2 * w_max):
+        raise ValueError(f"foot: must lie strictly inside the real foot {2 * l_max:g} x {2 * w_max:g} m, "
                          f"got {foot_length} x {foot_width}")
     if not K_MIN < k_xi < K_MAX:
         raise ValueError(f"k_xi: must lie in ({K_MIN}, {K_MAX}), got {k_xi}")
     un = lambda r: (r - _EPS) / (1.0 - 2.0 * _EPS)
-    th = {"foot_l": _logit(un(0.5 * foot_length / L_MAX)), "foot_w": _logit(un(0.5 * foot_width / W_MAX)),
+    th = {"foot_l": _logit(un(0.5 * foot_length / l_max)), "foot_w": _logit(un(0.5 * foot_width / w_max)),
           "k_xi": _logit((k_xi - K_MIN) / (K_MAX - K_MIN))}
     if swing_speed is not None:
         if not S_MIN < swing_speed < S_MAX:
@@ -143,9 +153,9 @@ def from_params(foot_length: float = 0.10, foot_width: float = 0.06, k_xi: float
     return {k: jnp.asarray(v) for k, v in th.items()}
 
 
-def export_params(theta) -> dict:
+def export_params(theta, sole=None) -> dict:
     """JSON-ready {'foot_length', 'foot_width' (FULL lengths [m]), 'k_xi'[, 'swing_speed']}."""
-    c = {k: float(v) for k, v in to_constrained(theta).items()}
+    c = {k: float(v) for k, v in to_constrained(theta, sole).items()}
     out = {"foot_length": 2 * c["half_length"], "foot_width": 2 * c["half_width"], "k_xi": c["k_xi"]}
     if "swing_speed" in c:
         out["swing_speed"] = c["swing_speed"]
@@ -166,6 +176,7 @@ class TuneConfig(NamedTuple):
     push_step: int = 3
     push_time: float = 0.05
     push_duration: float = 0.1
+    boundary_ns: tuple = ()  # the boundary [N s] at the ``directions`` directions (empty: the paper's)
 
 
 SMALL_CONFIG = TuneConfig(directions=4, large_factors=(1.0,), small_impulses=(10.0,), horizon=0.8)
@@ -180,7 +191,12 @@ def paper_boundary(directions_deg) -> np.ndarray:
 def push_batch(cfg: TuneConfig):
     """(directions [rad], impulses [N s], is_large) of the objective's fixed batch."""
     deg = np.arange(cfg.directions) * 360.0 / cfg.directions
-    jb = paper_boundary(deg)
+    if cfg.boundary_ns:
+        if len(cfg.boundary_ns) != cfg.directions:
+            raise ValueError(f"boundary_ns: expected {cfg.directions} values (one per direction), got {len(cfg.boundary_ns)}")
+        jb = np.asarray(cfg.boundary_ns, float)
+    else:
+        jb = paper_boundary(deg)
     dl = [np.deg2rad(d) for f in cfg.large_factors for d in deg]
     jl = [f * j for f in cfg.large_factors for j in jb]
     ds = [np.deg2rad(d) for _ in cfg.small_impulses for d in deg]
@@ -195,17 +211,22 @@ class Objective(NamedTuple):
     base: LipParams
     config: TuneConfig
     backend: LipSweepBackend
+    sole: tuple | None = None  # the real foot (full length, width) [m] bounding the virtual foot
 
 
-def make_objective(cfg: TuneConfig = TuneConfig(), base: LipParams | None = None, dtype=None) -> Objective:
+def make_objective(cfg: TuneConfig = TuneConfig(), base: LipParams | None = None, dtype=None, sole=None,
+                   step_length: float = 0.15, width: float = 0.2) -> Objective:
     """Build the (unjitted) objective ``theta -> (loss, aux)`` for a fixed push batch.
+
+    base: the LipParams (default: the paper's); sole: the real foot (full length, width) [m]
+    the virtual foot stays inside (default: the paper's); step_length, width [m]: the walk.
 
     aux: {'robust': R, 'deviation': D [m], 'ebar': per-large-push mean error [m],
     'final_err': per-large-push final DCM error [m]}.
     """
     dtype = dtype or jnp.result_type(float)
     base = base if base is not None else lip_default_params()
-    be = LipSweepBackend(base, push_step=cfg.push_step, push_time=cfg.push_time, duration=cfg.push_duration,
+    be = LipSweepBackend(base, step_length=step_length, width=width, push_step=cfg.push_step, push_time=cfg.push_time, duration=cfg.push_duration,
                          settle=max(cfg.horizon, cfg.push_duration + 0.01), dtype=dtype)
     # objective-only: no fall freeze within the horizon (see the module docstring)
     obj_base = be.params._replace(xi_fall=jnp.asarray(1e3, dtype), leg_reach=jnp.asarray(1e3, dtype))
@@ -225,14 +246,14 @@ def make_objective(cfg: TuneConfig = TuneConfig(), base: LipParams | None = None
         return jnp.mean(e), e[-1], jnp.sum(polygon.safe_norm(st.gen.footsteps[:, :2] - feet[:, :2]))
 
     def value(theta):
-        params = to_params(theta, obj_base)
+        params = to_params(theta, obj_base, sole)
         ebar, efin, change = jax.vmap(one, in_axes=(None, 0, 0))(params, dirs, imps)
         robust = jnp.mean(jnp.log1p(ebar[large] / cfg.err_scale))
         dev = jnp.mean(change[~large])
         loss = cfg.w_robust * robust + cfg.w_dev * dev / cfg.dev_scale
         return loss, {"robust": robust, "deviation": dev, "ebar": ebar[large], "final_err": efin[large]}
 
-    return Objective(value, obj_base, cfg, be)
+    return Objective(value, obj_base, cfg, be, None if sole is None else tuple(map(float, sole)))
 
 
 def check_gradients(objective: Objective, theta, h: float = 1e-5) -> dict:
@@ -324,9 +345,9 @@ def restore_leaves(like, leaves):
     return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(v, jnp.asarray(r).dtype) for r, v in zip(ref, leaves)])
 
 
-def _lip_entry(k, loss, gnorm, aux, theta, wall):
+def _lip_entry(k, loss, gnorm, aux, theta, wall, sole=None):
     return {"step": k, "loss": float(loss), "grad_norm": None if gnorm is None else float(gnorm),
-            "robust": float(aux["robust"]), "deviation_m": float(aux["deviation"]), **export_params(theta),
+            "robust": float(aux["robust"]), "deviation_m": float(aux["deviation"]), **export_params(theta, sole),
             "theta": {kk: float(v) for kk, v in theta.items()}, "wall_s": wall}
 
 
@@ -335,17 +356,19 @@ def tune(objective: Objective, theta0=None, steps: int = 30, lr: float = 0.05, p
     the loss, gradient norm and constrained parameters *at the start* of that step, plus
     a final entry (step = steps) for the last theta. The returned theta is the one with
     the lowest logged loss."""
-    theta = theta0 if theta0 is not None else from_params()
+    theta = theta0 if theta0 is not None else from_params(sole=objective.sole)
     dtype = objective.backend.dtype
     theta = {k: jnp.asarray(v, dtype) for k, v in theta.items()}
     opt = make_optimizer(lr)
     value = jax.jit(objective.value)
 
+    entry = functools.partial(_lip_entry, sole=objective.sole)
+
     def final_entry(th):
         loss, aux = value(th)
-        return _lip_entry(steps, loss, None, aux, th, 0.0)
+        return entry(steps, loss, None, aux, th, 0.0)
 
-    return optax_loop(make_update(objective, opt), theta, opt.init(theta), steps, _lip_entry, final_entry,
+    return optax_loop(make_update(objective, opt), theta, opt.init(theta), steps, entry, final_entry,
                       "tune", ("foot_length", "foot_width", "k_xi"), progress)
 
 
@@ -356,18 +379,20 @@ def _save(path: str, params: dict, log, config: dict) -> dict:
     return doc
 
 
-def save_result(path: str, theta, log, config: dict) -> dict:
+def save_result(path: str, theta, log, config: dict, sole=None) -> dict:
     """Write {"params": {foot_length, foot_width, k_xi}, "log": [...], "config": {...}}
-    (loadable by ``experiments.fig5_polar_sweep --params``)."""
-    return _save(path, export_params(theta), log, config)
+    (loadable by ``experiments.fig5_polar_sweep --params``); ``sole`` as in :func:`make_objective`."""
+    return _save(path, export_params(theta, sole), log, config)
 
 
-def footstep_deviation(params: LipParams, directions: int = 12, impulses=(2.5, 5.0, 7.5, 10.0), settle: float = 3.0):
+def footstep_deviation(params: LipParams, directions: int = 12, impulses=(2.5, 5.0, 7.5, 10.0), settle: float = 3.0,
+                       step_length: float = 0.15, width: float = 0.2):
     """Evaluation metric, with the simulator's normal fall criteria: mean over
     ``directions`` x ``impulses`` (small pushes, <= 10 N s) of the total footstep change
     sum_i |p_i,final - p_i,plan| [m] and of the largest single change [m], and the
-    fraction recovered. Pushes as in the Fig. 5 sweep (step 3, 0.05 s, 0.1 s)."""
-    be = LipSweepBackend(params, settle=settle)
+    fraction recovered. Pushes as in the Fig. 5 sweep (step 3, 0.05 s, 0.1 s); the walk's
+    ``step_length``, ``width`` [m]."""
+    be = LipSweepBackend(params, step_length=step_length, width=width, settle=settle)
     deg = np.arange(directions) * 360.0 / directions
     d = np.deg2rad(np.repeat(deg[None], len(impulses), 0).ravel())
     j = np.repeat(np.asarray(impulses, float), directions)

@@ -16,6 +16,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 from experiments.robot_args import add_robot_args, load
 
 
@@ -24,7 +26,8 @@ def parse(argv=None):
     ap.add_argument("--backend", choices=["lip", "mjx", "mjx-walk"], default="lip",
                     help="lip: the LIP; mjx: the standing humanoid; mjx-walk: the walking humanoid (dcmjax.tune_walk)")
     ap.add_argument("--boundary", default=None,
-                    help="mjx-walk: results.json of the robot's walking Fig. 5 sweep (its measured boundary)")
+                    help="mjx-walk: results.json of the robot's walking Fig. 5 sweep (its measured boundary); lip with "
+                         "another --robot: its LIP sweep's results.json")
     ap.add_argument("--validate-directions", type=int, default=24,
                     help="mjx-walk: directions of the before/after MJX sweep (0: skip)")
     ap.add_argument("--heldout", nargs=3, type=float, default=(0.7, 0.2, 0.25), metavar=("T_SS", "T_DS", "PUSH_TIME"),
@@ -41,8 +44,9 @@ def parse(argv=None):
     ap.add_argument("--w-dev", type=float, default=None, help="weight of the small-push footstep change (default 1)")
     ap.add_argument("--tune-swing-speed", action="store_true",
                     help="also tune the swing speed (saved in tuned.json; fig5_polar_sweep ignores it)")
-    ap.add_argument("--init", type=float, nargs=3, default=(0.10, 0.06, 3.0), metavar=("LENGTH", "WIDTH", "K_XI"),
-                    help="initial virtual foot (full length, width [m]) and K_xi [1/s]")
+    ap.add_argument("--init", type=float, nargs=3, default=None, metavar=("LENGTH", "WIDTH", "K_XI"),
+                    help="initial virtual foot (full length, width [m]) and K_xi [1/s] (default: the paper's "
+                         "0.10 0.06 3.0; --backend lip with another --robot: the robot file's)")
     ap.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
     ap.add_argument("--no-eval", action="store_true", help="skip the small-push footstep evaluation before/after")
     ap.add_argument("--no-progress", action="store_true")
@@ -89,6 +93,42 @@ def _setup(a):
     return tune
 
 
+PAPER_INIT = (0.10, 0.06, 3.0)  # the paper's virtual foot [m] and K_xi [1/s]
+PAPER_EVAL_IMPULSES = (2.5, 5.0, 7.5, 10.0)  # small pushes of the footstep-change evaluation [N s]
+
+
+def _lip_setting(a, cfg):
+    """The LIP tuner's setting: the paper's (toro, the default) or, for another ``--robot``
+    / ``--mjcf``, the robot's LIP (mass, CoM height, gait, sole, limits, as
+    ``fig5_polar_sweep --backend lip --robot``) with its LIP sweep as the boundary
+    (``--boundary``, required) and the small pushes scaled by its smallest boundary value as
+    the paper's 5 and 10 N s are by 16 N s. Returns (base LipParams or None, sole or None,
+    cfg, init, evaluation impulses, the walk's step_length/width); ValueError naming the option."""
+    if a.robot == "toro" and not a.mjcf:
+        return None, None, cfg, tuple(a.init or PAPER_INIT), PAPER_EVAL_IMPULSES, {}
+    from dcmjax.tune_walk import boundary_of
+    from experiments import fig5_polar_sweep
+    from experiments.robot_args import resolve
+
+    if not a.boundary:
+        raise ValueError(f"boundary: the LIP tuner on {a.robot} needs --boundary, the results.json of its LIP sweep "
+                         f"(python -m experiments.fig5_polar_sweep --backend lip --robot {a.robot})")
+    ns = fig5_polar_sweep.parse(["--backend", "lip", "--robot", a.robot] + (["--mjcf", a.mjcf] if a.mjcf else []))
+    resolve(ns)
+    base = fig5_polar_sweep.lip_params_from_args(ns)
+    deg = np.arange(cfg.directions) * 360.0 / cfg.directions
+    try:
+        jb = boundary_of(a.boundary, deg)
+    except (OSError, KeyError, ValueError) as e:
+        raise ValueError(f"boundary: {a.boundary} is not a Fig. 5 results.json with an ankle+step column ({e})") from None
+    scale = float(np.min(jb)) / 16.0
+    cfg = cfg._replace(boundary_ns=tuple(float(j) for j in jb),
+                       small_impulses=tuple(scale * j for j in cfg.small_impulses))
+    init = tuple(a.init) if a.init else (*ns.virtual_foot, ns.k_xi)
+    walk = {"step_length": float(ns.step_length), "width": float(ns.step_limits[3])}
+    return base, tuple(ns.sole), cfg, init, tuple(scale * j for j in PAPER_EVAL_IMPULSES), walk
+
+
 def main(argv=None):
     a = parse(argv)
     if a.backend == "mjx":
@@ -99,10 +139,6 @@ def main(argv=None):
         if a.steps < 0:
             sys.exit(f"error: steps: must be >= 0, got {a.steps}")
         return main_mjx_walk(a)
-    if a.robot != "toro" or a.mjcf:
-        # the LIP objective is the paper's setting (its sole, boundary and gait), which is toro's
-        sys.exit(f"error: robot: the LIP tuner tunes the paper's setting (toro) only, got --robot {a.robot}"
-                 + (" --mjcf" if a.mjcf else "") + "; use --backend mjx-walk for another robot")
     T = _setup(a)
     cfg = T.SMALL_CONFIG if a.small else T.TuneConfig()
     steps = 3 if a.small else a.steps
@@ -110,25 +146,27 @@ def main(argv=None):
     cfg = cfg._replace(**over)
     t0 = time.perf_counter()
     try:
-        theta0 = T.from_params(*a.init, swing_speed=3.0 if a.tune_swing_speed else None)
+        base, sole, cfg, init, eval_impulses, walk = _lip_setting(a, cfg)
+        theta0 = T.from_params(*init, swing_speed=3.0 if a.tune_swing_speed else None, sole=sole)
     except ValueError as e:
         sys.exit(f"error: {e}")
-    obj = T.make_objective(cfg)
+    obj = T.make_objective(cfg, base=base, sole=sole, **walk)
     print(f"batch: {len(T.push_batch(cfg)[1])} pushes, horizon {cfg.horizon} s "
           f"({int(round(cfg.horizon / float(obj.base.dt)))} ticks), {steps} steps, lr {a.lr}")
     theta, log = T.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress)
     wall_tune = time.perf_counter() - t0
     config = {"backend": a.backend, "steps": steps, "lr": a.lr, "small": a.small, "dtype": str(obj.backend.dtype),
-              "objective": cfg._asdict(), "init": list(a.init), "tune_swing_speed": a.tune_swing_speed,
+              "objective": cfg._asdict(), "init": list(init), "tune_swing_speed": a.tune_swing_speed,
+              "robot": a.robot, "sole": None if sole is None else list(sole), "boundary_file": a.boundary,
               "best_step": min(log, key=lambda e: e["loss"])["step"], "wall_s": wall_tune}
     if not a.no_eval:
         from dcmjax.sim.lip import lip_default_params
 
-        base = lip_default_params()
-        config["eval_small_push_before"] = T.footstep_deviation(T.to_params(theta0, base))
-        config["eval_small_push_after"] = T.footstep_deviation(T.to_params(theta, base))
+        b = lip_default_params() if base is None else base
+        config["eval_small_push_before"] = T.footstep_deviation(T.to_params(theta0, b, sole), impulses=eval_impulses, **walk)
+        config["eval_small_push_after"] = T.footstep_deviation(T.to_params(theta, b, sole), impulses=eval_impulses, **walk)
     os.makedirs(a.out, exist_ok=True)
-    doc = T.save_result(os.path.join(a.out, "tuned.json"), theta, log, config)
+    doc = T.save_result(os.path.join(a.out, "tuned.json"), theta, log, config, sole=sole)
     plot_log(os.path.join(a.out, "loss.png"), log)
     p0 = log[0]
     p = doc["params"]
@@ -138,7 +176,7 @@ def main(argv=None):
           + (f"; swing speed {p0['swing_speed']:.2f} -> {p['swing_speed']:.2f} m/s" if "swing_speed" in p else ""))
     if not a.no_eval:
         b, c = config["eval_small_push_before"], config["eval_small_push_after"]
-        print(f"small pushes (<= 10 N s, 12 dirs x 4, 3 s): mean total footstep change "
+        print(f"small pushes (<= {max(eval_impulses):.3g} N s, 12 dirs x 4, 3 s): mean total footstep change "
               f"{1000 * b['mean_total_change_m']:.2f} -> {1000 * c['mean_total_change_m']:.2f} mm")
     print(f"wall time {time.perf_counter() - t0:.1f} s (tuning {wall_tune:.1f} s); wrote {a.out}/tuned.json, loss.png")
     return doc
@@ -161,7 +199,7 @@ def main_mjx(a):
     try:
         robot = load(a)
         obj = T.make_objective_mjx(cfg, robot)
-        theta0 = T.mjx_from_params(k_xi=a.init[2], kd=float(obj.base.kd))
+        theta0 = T.mjx_from_params(k_xi=(a.init or PAPER_INIT)[2], kd=float(obj.base.kd))
     except ValueError as e:
         sys.exit(f"error: {e}")
     dt = float(obj.humanoid.mj.opt.timestep)
@@ -170,7 +208,7 @@ def main_mjx(a):
           f"(model opt.iterations = {obj.humanoid.mj.opt.iterations}: no reverse mode through the solver's while loop)")
     vg = T.mjx_value_and_jacfwd(obj)
     config = {"backend": "mjx", "robot": robot.describe(), "steps": steps, "lr": a.lr, "small": a.small, "dtype": str(obj.dtype),
-              "objective": cfg._asdict(), "init": {"k_xi": a.init[2], "kd": float(obj.base.kd)},
+              "objective": cfg._asdict(), "init": {"k_xi": (a.init or PAPER_INIT)[2], "kd": float(obj.base.kd)},
               "gradient": "forward mode (jax.jacfwd)"}
     if not a.float32:
         chk = T.check_gradients_mjx(obj, theta0, h=1e-4, value_and_grad=vg)

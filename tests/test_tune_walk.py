@@ -77,10 +77,37 @@ def test_tuned_params_are_checked_against_the_robots_sole(tmp_path):
         TW.load_params_for(str(bad), toro)
 
 
-def test_lip_tuner_refuses_a_robot_it_would_ignore(capsys):
-    """The LIP tuner's objective is the paper's (toro's) setting: another robot is refused,
-    naming the option, instead of being tuned as toro."""
-    from experiments import tune
+def test_lip_tuner_takes_the_robots_setting_and_needs_its_boundary():
+    """The LIP tuner on another robot: its sole bounds the virtual foot, its LIP sweep is the
+    boundary (required, the error names it), the small pushes scale with that boundary."""
+    import argparse
+    import os
 
-    with pytest.raises(SystemExit, match="robot: the LIP tuner tunes the paper's setting"):
-        tune.main(["--backend", "lip", "--robot", "unitree_g1", "--out", "/nonexistent"])
+    from experiments import tune
+    import jax.numpy as jnp
+
+    from .test_robots import G1_XML
+
+    with pytest.raises(SystemExit, match="boundary: the LIP tuner on unitree_g1 needs --boundary"):
+        tune.main(["--backend", "lip", "--robot", "unitree_g1", "--mjcf", G1_XML, "--out", "/nonexistent"])
+    if not os.path.isfile(G1_XML):
+        pytest.skip("the shared G1 model is not in this checkout")
+    from dcmjax import tune as T
+
+    lip_g1 = os.path.join(os.path.dirname(__file__), "..", "docs", "fig5_lip_unitree_g1_results.json")
+    a = argparse.Namespace(robot="unitree_g1", mjcf=G1_XML, boundary=lip_g1, init=None)
+    base, sole, cfg, init, eval_imp, walk = tune._lip_setting(a, T.TuneConfig())
+    g1 = load_robot("unitree_g1", mjcf=G1_XML)
+    assert sole == tuple(g1.defaults["sole"]) and float(base.mass) == pytest.approx(g1.mass)
+    deg = np.arange(cfg.directions) * 360.0 / cfg.directions
+    np.testing.assert_allclose(cfg.boundary_ns, TW.boundary_of(lip_g1, deg))
+    scale = min(cfg.boundary_ns) / 16.0
+    np.testing.assert_allclose(cfg.small_impulses, np.multiply(T.TuneConfig().small_impulses, scale))
+    theta = T.from_params(*init, sole=sole)
+    e = T.export_params(theta, sole)
+    assert e["foot_length"] == pytest.approx(init[0]) and e["foot_width"] == pytest.approx(init[1])
+    for x in (-30.0, 30.0):  # the foot stays strictly inside the robot's sole at any theta
+        c = T.export_params({**theta, "foot_l": jnp.asarray(x), "foot_w": jnp.asarray(x)}, sole)
+        assert 0 < c["foot_length"] < sole[0] and 0 < c["foot_width"] < sole[1]
+    with pytest.raises(ValueError, match="foot: must lie strictly inside the real foot 0.18 x 0.06"):
+        T.from_params(0.10, 0.07, sole=sole)
