@@ -1,6 +1,7 @@
 """Tune the virtual foot and K_xi by gradient descent through the LIP rollout.
 
     python -m experiments.tune --backend lip --steps 50 --out out/tune
+    python -m experiments.tune --backend lip --robot unitree_g1 --boundary docs/fig5_lip_unitree_g1_results.json --out out/tune_g1
     python -m experiments.fig5_polar_sweep --backend lip --params out/tune/tuned.json --out out/fig5_tuned
     python -m experiments.tune --backend mjx --steps 10 --out out/tune   # -> DIR/tuned_mjx.json (K_xi, kd)
 
