@@ -123,13 +123,13 @@ def retime_single_support(err_w, d_plan, k_step, alpha0, footstep_xy, stance, si
     # the current timing counts as feasible to rounding (else a timing put on the boundary
     # by the clip above would be re-timed again at every tick by a rounding residue)
     tol = jax.lax.stop_gradient(64 * jnp.finfo(dtype).eps * (jnp.max(jnp.abs(alpha)) + jnp.max(jnp.abs(beta)) * u_cur))
-    ok_now = r(u_cur) <= tol
+    r_cur = r(u_cur)
+    ok_now = r_cur <= tol
     u_new = jnp.where(feasible, u_feas, u_best)
-    gain = jnp.maximum(r(u_cur), 0.0) - jnp.maximum(r(u_new), 0.0)
-    changed = ~ok_now & (u_new != u_cur) & (gain > min_gain)
+    res_cur, res_new = jnp.maximum(r_cur, 0.0), jnp.maximum(r(u_new), 0.0)
+    changed = ~ok_now & (u_new != u_cur) & (res_cur - res_new > min_gain)
     tau = jnp.where(changed, b * jnp.log(jnp.where(changed, u_new, 1.0)), tau_cur)
-    u_fin = jnp.where(changed, u_new, u_cur)
-    return Retiming(tau, changed, ok_now | feasible, jnp.maximum(r(u_fin), 0.0), jnp.maximum(r(u_cur), 0.0))
+    return Retiming(tau, changed, ok_now | feasible, jnp.where(changed, res_new, res_cur), res_cur)
 
 
 # --- one instant: re-time, then adjust the footstep -----------------------------------------------

@@ -72,8 +72,6 @@ from __future__ import annotations
 
 import functools
 import json
-import math
-import time
 from typing import NamedTuple
 
 import jax
@@ -82,6 +80,7 @@ import numpy as np
 
 from . import polygon
 from .gait import FootShape
+from .optim import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves  # noqa: F401 (re-exported)
 from .sim.common import Push
 from .sim.lip import LipParams, LipSweepBackend, lip_default_params, lip_rollout
 
@@ -95,6 +94,8 @@ _EPS = 1e-6  # the virtual foot's half-sizes lie in [eps, 1 - eps] x the real fo
 # stepping, LIP backend, from `python -m experiments.fig5_polar_sweep --backend lip
 # --directions 12` (1 N s resolution), directions 0, 30, ..., 330 deg.
 PAPER_BOUNDARY_NS = np.array([30.0, 34.0, 27.0, 23.0, 27.0, 47.0, 49.0, 33.0, 19.0, 16.0, 19.0, 31.0])
+PAPER_INIT = (0.10, 0.06, 3.0)  # the paper's virtual foot (full length, width) [m] and K_xi [1/s]
+EVAL_IMPULSES = (2.5, 5.0, 7.5, 10.0)  # small pushes of :func:`footstep_deviation` [N s], the paper's setting
 
 
 def _logit(p):
@@ -133,7 +134,7 @@ def to_params(theta, base: LipParams, sole=None) -> LipParams:
     return p
 
 
-def from_params(foot_length: float = 0.10, foot_width: float = 0.06, k_xi: float = 3.0,
+def from_params(foot_length: float = PAPER_INIT[0], foot_width: float = PAPER_INIT[1], k_xi: float = PAPER_INIT[2],
                 swing_speed: float | None = None, sole=None) -> dict:
     """Initial theta for a virtual foot of FULL length/width [m], gain K_xi [1/s] (and,
     if given, a tuned swing speed [m/s]). Default: the paper's 10 x 6 cm, K_xi = 3."""
@@ -226,8 +227,8 @@ def make_objective(cfg: TuneConfig = TuneConfig(), base: LipParams | None = None
     """
     dtype = dtype or jnp.result_type(float)
     base = base if base is not None else lip_default_params()
-    be = LipSweepBackend(base, step_length=step_length, width=width, push_step=cfg.push_step, push_time=cfg.push_time, duration=cfg.push_duration,
-                         settle=max(cfg.horizon, cfg.push_duration + 0.01), dtype=dtype)
+    be = LipSweepBackend(base, step_length=step_length, width=width, push_step=cfg.push_step, push_time=cfg.push_time,
+                         duration=cfg.push_duration, settle=max(cfg.horizon, cfg.push_duration + 0.01), dtype=dtype)
     # objective-only: no fall freeze within the horizon (see the module docstring)
     obj_base = be.params._replace(xi_fall=jnp.asarray(1e3, dtype), leg_reach=jnp.asarray(1e3, dtype))
     dirs, imps, large = push_batch(cfg)
@@ -274,12 +275,6 @@ def check_gradients(objective: Objective, theta, h: float = 1e-5) -> dict:
     return out
 
 
-def make_optimizer(lr: float = 0.05):
-    import optax
-
-    return optax.chain(optax.clip_by_global_norm(1.0), optax.adam(lr))
-
-
 def make_update(objective: Objective, optimizer):
     """Jitted ``(theta, opt_state) -> (theta, opt_state, loss, grad_norm, aux)``."""
     import optax
@@ -293,56 +288,6 @@ def make_update(objective: Objective, optimizer):
         return optax.apply_updates(theta, updates), opt_state, loss, optax.tree.norm(g), aux
 
     return update
-
-
-def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: str, postfix=(), progress: bool = True,
-               on_step=None, resume=None):
-    """The loop every tuner shares: ``update(theta, opt_state) -> (theta, opt_state, loss,
-    grad_norm, aux)`` per step, ``entry(step, loss, grad_norm, aux, theta, wall_s)`` makes
-    the log line for the theta at the start of that step, ``final_entry(theta)`` the last
-    one. ``on_step(log, theta, opt_state)``, if given, is called after every step with the
-    next theta and optimizer state (a checkpoint: pass them back as ``resume = (log, theta,
-    opt_state)`` to go on after a kill, see :func:`checkpoint_leaves`). Returns (the logged
-    theta with the lowest loss, log)."""
-    log = []
-    if resume is not None:
-        log, theta, opt_state = list(resume[0]), resume[1], resume[2]
-    it = range(len(log), steps)
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        it = bar = tqdm(it, desc=desc, unit="step")
-    for k in it:
-        t0 = time.perf_counter()
-        new_theta, opt_state, loss, gnorm, aux = update(theta, opt_state)
-        e = entry(k, loss, gnorm, aux, theta, time.perf_counter() - t0)
-        if not math.isfinite(e["loss"]):
-            raise FloatingPointError(f"non-finite loss at step {k}: {e}")
-        log.append(e)
-        if bar is not None:
-            bar.set_postfix({key: f"{e[key]:.4g}" for key in ("loss",) + tuple(postfix)})
-        theta = new_theta
-        if on_step is not None:
-            on_step(log, theta, opt_state)
-    log.append(final_entry(theta))
-    best = min(range(len(log)), key=lambda i: log[i]["loss"])
-    dtype = jax.tree_util.tree_leaves(theta)[0].dtype
-    return {k: jnp.asarray(v, dtype) for k, v in log[best]["theta"].items()}, log
-
-
-def checkpoint_leaves(tree) -> list:
-    """A pytree (theta, an optax state) as a JSON-ready list of its leaves; rebuild it with
-    :func:`restore_leaves` and a tree of the same structure (e.g. ``opt.init(theta)``)."""
-    return [np.asarray(x).tolist() for x in jax.tree_util.tree_leaves(tree)]
-
-
-def restore_leaves(like, leaves):
-    """The pytree of ``like``'s structure with ``leaves`` (from :func:`checkpoint_leaves`)."""
-    ref, treedef = jax.tree_util.tree_flatten(like)
-    if len(ref) != len(leaves):
-        raise ValueError(f"checkpoint: {len(leaves)} leaves, the optimizer state has {len(ref)}")
-    return jax.tree_util.tree_unflatten(treedef, [jnp.asarray(v, jnp.asarray(r).dtype) for r, v in zip(ref, leaves)])
 
 
 def _lip_entry(k, loss, gnorm, aux, theta, wall, sole=None):
@@ -385,7 +330,7 @@ def save_result(path: str, theta, log, config: dict, sole=None) -> dict:
     return _save(path, export_params(theta, sole), log, config)
 
 
-def footstep_deviation(params: LipParams, directions: int = 12, impulses=(2.5, 5.0, 7.5, 10.0), settle: float = 3.0,
+def footstep_deviation(params: LipParams, directions: int = 12, impulses=EVAL_IMPULSES, settle: float = 3.0,
                        step_length: float = 0.15, width: float = 0.2):
     """Evaluation metric, with the simulator's normal fall criteria: mean over
     ``directions`` x ``impulses`` (small pushes, <= 10 N s) of the total footstep change

@@ -193,14 +193,14 @@ def _mjx_entry(step, loss, gnorm, aux, theta, wall):
 
 def tune_mjx(objective: MjxObjective, theta0=None, steps: int = 5, lr: float = 0.05, progress: bool = True,
              value_and_grad=None):
-    """The optax loop (:func:`dcmjax.tune.make_optimizer`) on the MJX objective, forward-mode gradients.
+    """The optax loop (:func:`dcmjax.optim.make_optimizer`) on the MJX objective, forward-mode gradients.
     Log conventions as :func:`tune` (one entry per step at its start, plus a final entry;
     the returned theta has the lowest logged loss)."""
     dtype = objective.dtype
     theta = theta0 if theta0 is not None else mjx_from_params()
     theta = {k: jnp.asarray(v, dtype) for k, v in theta.items()}
     vg = value_and_grad if value_and_grad is not None else mjx_value_and_jacfwd(objective)
-    from .tune import make_optimizer, optax_loop
+    from .optim import make_optimizer, optax_loop
 
     opt = make_optimizer(lr)
 

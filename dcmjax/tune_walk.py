@@ -284,13 +284,13 @@ def _entry(obj):
 
 def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None,
          checkpoint=None, resume=None):
-    """The package's optax loop (:func:`dcmjax.tune.optax_loop`) with forward-mode gradients.
+    """The package's optax loop (:func:`dcmjax.optim.optax_loop`) with forward-mode gradients.
     ``checkpoint(doc)``, if given, gets after every step a JSON-ready dict (``log``,
     ``theta``, ``opt_state`` leaves); pass such a dict back as ``resume`` to go on from it.
     Returns (best theta, log)."""
     import optax
 
-    from .tune import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
+    from .optim import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
 
     theta = from_params(obj.robot) if theta0 is None else theta0
     theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items()}

@@ -94,19 +94,17 @@ def _setup(a):
     return tune
 
 
-PAPER_INIT = (0.10, 0.06, 3.0)  # the paper's virtual foot [m] and K_xi [1/s]
-PAPER_EVAL_IMPULSES = (2.5, 5.0, 7.5, 10.0)  # small pushes of the footstep-change evaluation [N s]
-
-
 def _lip_setting(a, cfg):
     """The LIP tuner's setting: the paper's (toro, the default) or, for another ``--robot``
     / ``--mjcf``, the robot's LIP (mass, CoM height, gait, sole, limits, as
     ``fig5_polar_sweep --backend lip --robot``) with its LIP sweep as the boundary
     (``--boundary``, required) and the small pushes scaled by its smallest boundary value as
-    the paper's 5 and 10 N s are by 16 N s. Returns (base LipParams or None, sole or None,
+    the paper's are by the paper's smallest (16 N s). Returns (base LipParams or None, sole or None,
     cfg, init, evaluation impulses, the walk's step_length/width); ValueError naming the option."""
+    from dcmjax import tune as T
+
     if a.robot == "toro" and not a.mjcf:
-        return None, None, cfg, tuple(a.init or PAPER_INIT), PAPER_EVAL_IMPULSES, {}
+        return None, None, cfg, tuple(a.init or T.PAPER_INIT), T.EVAL_IMPULSES, {}
     from dcmjax.tune_walk import boundary_of
     from experiments import fig5_polar_sweep
     from experiments.robot_args import resolve
@@ -122,12 +120,12 @@ def _lip_setting(a, cfg):
         jb = boundary_of(a.boundary, deg)
     except (OSError, KeyError, ValueError) as e:
         raise ValueError(f"boundary: {a.boundary} is not a Fig. 5 results.json with an ankle+step column ({e})") from None
-    scale = float(np.min(jb)) / 16.0
+    scale = float(np.min(jb) / np.min(T.PAPER_BOUNDARY_NS))
     cfg = cfg._replace(boundary_ns=tuple(float(j) for j in jb),
                        small_impulses=tuple(scale * j for j in cfg.small_impulses))
     init = tuple(a.init) if a.init else (*ns.virtual_foot, ns.k_xi)
     walk = {"step_length": float(ns.step_length), "width": float(ns.step_limits[3])}
-    return base, tuple(ns.sole), cfg, init, tuple(scale * j for j in PAPER_EVAL_IMPULSES), walk
+    return base, tuple(ns.sole), cfg, init, tuple(scale * j for j in T.EVAL_IMPULSES), walk
 
 
 def main(argv=None):
@@ -161,11 +159,8 @@ def main(argv=None):
               "robot": a.robot, "sole": None if sole is None else list(sole), "boundary_file": a.boundary,
               "best_step": min(log, key=lambda e: e["loss"])["step"], "wall_s": wall_tune}
     if not a.no_eval:
-        from dcmjax.sim.lip import lip_default_params
-
-        b = lip_default_params() if base is None else base
-        config["eval_small_push_before"] = T.footstep_deviation(T.to_params(theta0, b, sole), impulses=eval_impulses, **walk)
-        config["eval_small_push_after"] = T.footstep_deviation(T.to_params(theta, b, sole), impulses=eval_impulses, **walk)
+        for key, th in (("eval_small_push_before", theta0), ("eval_small_push_after", theta)):
+            config[key] = T.footstep_deviation(T.to_params(th, obj.backend.params, sole), impulses=eval_impulses, **walk)
     os.makedirs(a.out, exist_ok=True)
     doc = T.save_result(os.path.join(a.out, "tuned.json"), theta, log, config, sole=sole)
     plot_log(os.path.join(a.out, "loss.png"), log)
@@ -200,7 +195,7 @@ def main_mjx(a):
     try:
         robot = load(a)
         obj = T.make_objective_mjx(cfg, robot)
-        theta0 = T.mjx_from_params(k_xi=(a.init or PAPER_INIT)[2], kd=float(obj.base.kd))
+        theta0 = T.mjx_from_params(k_xi=(a.init or T.PAPER_INIT)[2], kd=float(obj.base.kd))
     except ValueError as e:
         sys.exit(f"error: {e}")
     dt = float(obj.humanoid.mj.opt.timestep)
@@ -209,7 +204,7 @@ def main_mjx(a):
           f"(model opt.iterations = {obj.humanoid.mj.opt.iterations}: no reverse mode through the solver's while loop)")
     vg = T.mjx_value_and_jacfwd(obj)
     config = {"backend": "mjx", "robot": robot.describe(), "steps": steps, "lr": a.lr, "small": a.small, "dtype": str(obj.dtype),
-              "objective": cfg._asdict(), "init": {"k_xi": (a.init or PAPER_INIT)[2], "kd": float(obj.base.kd)},
+              "objective": cfg._asdict(), "init": {"k_xi": (a.init or T.PAPER_INIT)[2], "kd": float(obj.base.kd)},
               "gradient": "forward mode (jax.jacfwd)"}
     if not a.float32:
         chk = T.check_gradients_mjx(obj, theta0, h=1e-4, value_and_grad=vg)
