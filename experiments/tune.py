@@ -55,7 +55,9 @@ def parse(argv=None):
     return ap.parse_args(argv)
 
 
-def plot_log(path, log):
+def plot_log(path, log, sole=(0.19, 0.095)):
+    """Loss, virtual foot and gains over the steps; ``sole`` (full length, width) [m]: the
+    real foot drawn as the virtual foot's bound."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -69,8 +71,9 @@ def plot_log(path, log):
     ax[0].set_xlabel("step"), ax[0].set_title("objective"), ax[0].legend(fontsize=8)
     ax[1].plot(steps, [100 * e["foot_length"] for e in log], label="virtual foot length")
     ax[1].plot(steps, [100 * e["foot_width"] for e in log], label="virtual foot width")
-    ax[1].axhline(19.0, color="grey", ls=":", lw=0.8), ax[1].axhline(9.5, color="grey", ls=":", lw=0.8)
-    ax[1].set_xlabel("step"), ax[1].set_ylabel("[cm]"), ax[1].set_title("virtual foot (real: 19 x 9.5 cm)")
+    ax[1].axhline(100 * sole[0], color="grey", ls=":", lw=0.8), ax[1].axhline(100 * sole[1], color="grey", ls=":", lw=0.8)
+    ax[1].set_xlabel("step"), ax[1].set_ylabel("[cm]")
+    ax[1].set_title(f"virtual foot (real: {100 * sole[0]:.3g} x {100 * sole[1]:.3g} cm)")
     ax[1].legend(fontsize=8)
     ax[2].plot(steps, [e["k_xi"] for e in log], label="K_xi [1/s]")
     if "swing_speed" in log[0]:
@@ -163,7 +166,7 @@ def main(argv=None):
             config[key] = T.footstep_deviation(T.to_params(th, obj.backend.params, sole), impulses=eval_impulses, **walk)
     os.makedirs(a.out, exist_ok=True)
     doc = T.save_result(os.path.join(a.out, "tuned.json"), theta, log, config, sole=sole)
-    plot_log(os.path.join(a.out, "loss.png"), log)
+    plot_log(os.path.join(a.out, "loss.png"), log, *([] if sole is None else [sole]))
     p0 = log[0]
     p = doc["params"]
     print(f"\nloss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f} (best step {config['best_step']})")
