@@ -18,6 +18,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -206,12 +207,12 @@ def main(argv=None):
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
-    res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
-    # the LIP capturability bound is for a walking robot pushed in single support
-    bound = None if (a.backend == "mjx" and a.mjx_standing) else backend_bound(a, cfg.directions_deg())
-    bound_timing = None
-    if bound is not None and TIMING in strategies:
-        bound_timing = backend_bound_timing(a, cfg.directions_deg())
+    # the LIP capturability bounds (a walking robot pushed in single support) are many small
+    # eager ops: computed in a thread while the sweep's rollouts run on the device(s)
+    with ThreadPoolExecutor(1) as pool:
+        bounds = pool.submit(sweep_bounds, a, cfg.directions_deg(), TIMING in strategies)
+        res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
+        bound, bound_timing = bounds.result()
     timing = dict(timed.summary(), setup_s=t_setup)
     doc = write_results(a.out, cfg, res, bound, {**extra, "timing": timing},
                         extra_bounds=None if bound_timing is None else {"bound_timing_ns": bound_timing})
@@ -282,6 +283,15 @@ def enable_compilation_cache():
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     except Exception:  # an older jax without the persistent cache: compile as usual
         pass
+
+
+def sweep_bounds(a, directions_deg, with_timing: bool):
+    """``(bound, bound_timing)`` drawn on the sweep: None for the standing MJX robot;
+    ``bound_timing`` only ``with_timing``."""
+    if a.backend == "mjx" and a.mjx_standing:
+        return None, None
+    bound = backend_bound(a, directions_deg)
+    return bound, (backend_bound_timing(a, directions_deg) if with_timing else None)
 
 
 def backend_bound(a, directions_deg):

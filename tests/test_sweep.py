@@ -129,10 +129,10 @@ def test_coarse_levels_in_passes_give_the_same_sweep_with_fewer_rollouts(swept, 
 
 
 def test_split_batches_cover_every_cell_once_in_order():
-    from dcmjax.sim.common import evaluate_in_chunks, split_pow2
+    from dcmjax.sim.common import evaluate_in_chunks, split_pieces
 
-    assert split_pow2(792, 64) == [512, 256, 24]
-    assert split_pow2(64, 64) == [64] and split_pow2(63, 64) == [63] and split_pow2(0, 64) == []
+    assert split_pieces(200, 64) == [64, 64, 64, 8]
+    assert split_pieces(64, 64) == [64] and split_pieces(63, 64) == [63] and split_pieces(0, 64) == []
     calls = []
 
     def run_chunk(a, b, k):
@@ -146,7 +146,8 @@ def test_split_batches_cover_every_cell_once_in_order():
         out = evaluate_in_chunks(run_chunk, (a, b), 600, size, split)
         np.testing.assert_array_equal(out["sum"], a + b)
         padded = sum(calls)
-        assert padded == (1024 + 512 if split == 0 else 512 + 64 + 64 + 256 + 128 + 64), calls
+        assert padded == (1024 + 512 if split == 0 else 64 * 10 + 64 * 7), calls
+        assert split == 0 or set(calls) == {64}, calls
 
 
 class _Threshold:

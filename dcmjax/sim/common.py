@@ -99,16 +99,12 @@ def check_push_setting(feet, push_step: int, push_time: float, t_ss: float, dura
         raise ValueError(f"settle: must exceed the push duration {duration}, got {settle}")
 
 
-def split_pow2(k: int, smallest: int) -> list:
-    """``k`` as descending powers of two >= ``smallest``, plus a remainder < ``smallest``
-    (e.g. 792, 64 -> [512, 256, 24]): batches of these sizes need little padding and
-    reuse a few compiled shapes."""
-    out = []
-    while k >= smallest:
-        p = 1 << (int(k).bit_length() - 1)
-        out.append(p)
-        k -= p
-    return out + ([k] if k else [])
+def split_pieces(k: int, piece: int) -> list:
+    """``k`` as pieces of ``piece`` plus a remainder < ``piece`` (e.g. 200, 64 -> [64, 64,
+    64, 8]): padded to ``piece``, every call of a sweep has one compiled shape. On a CPU
+    each new shape costs a trace (about 1 s for the LIP rollout, warm cache) or a compile
+    (about 20 s for an MJX one, cold), more than padding one piece per call."""
+    return [piece] * (k // piece) + ([k % piece] if k % piece else [])
 
 
 def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> dict:
@@ -117,16 +113,16 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> 
     columns: (B,) arrays (e.g. stepping, directions, impulses); each chunk of k cells is
     zero-padded to ``size(k)`` rows (so a few compiled shapes serve every call) and passed
     as ``run_chunk(*padded, k=k)``, which returns a dict of (k,) NumPy arrays. With
-    ``split = s > 0`` a chunk is first cut by :func:`split_pow2` (pieces >= s), so less
-    is padded, at the price of more calls: the better choice where the work, not the
-    call, costs (a CPU). Returns the dict of (B,) arrays.
+    ``split = s > 0`` a chunk is first cut by :func:`split_pieces` (pieces of s), so at
+    most one piece per chunk is padded, at the price of more calls: the better choice
+    where the work, not the call, costs (a CPU). Returns the dict of (B,) arrays.
     """
     m = len(columns[0])
     parts = []
     for s in range(0, m, chunk):
         c = min(m, s + chunk) - s
         lo = s
-        for k in split_pow2(c, split) if split else [c]:
+        for k in split_pieces(c, split) if split else [c]:
             n = size(k)
             padded = [np.concatenate([np.asarray(col, float)[lo : lo + k], np.zeros(n - k)]) for col in columns]
             parts.append(run_chunk(*padded, k=k))

@@ -294,8 +294,8 @@ class LipSweepBackend:
     from it. Batches are padded to ``chunk`` so one compiled function serves them all.
     Each batch is sharded over ``mesh`` (default: all local devices, see
     :mod:`dcmjax.shard`); pad sizes are rounded up to a multiple of the device count.
-    ``split_batches`` (default: on a CPU) cuts each batch into power-of-two pieces
-    (:func:`dcmjax.sim.common.split_pow2`) instead of padding it up to one; ``one_shape``
+    ``split_batches`` (default: on a CPU) cuts each batch into pieces of 64 rollouts
+    (:func:`dcmjax.sim.common.split_pieces`) instead of padding it up to a power of two; ``one_shape``
     pads every call to ``chunk`` instead (one compilation serves the whole sweep: the GPU plan).
 
     The strategy column ``v`` decodes as stepping = min(v, 1) and step-timing adaptation on
@@ -333,7 +333,7 @@ class LipSweepBackend:
         self.feet = jnp.asarray(feet, dtype)
         self.chunk = int(chunk)
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
-        # on a CPU the work, not the call, costs: cut batches into powers of two, pad less
+        # on a CPU the work, not the call, costs: cut batches into pieces of one shape, pad little
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
         self.dtype = dtype
         self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)

@@ -7,7 +7,8 @@ push acts on the pelvis ``push_time`` s into the single support of the right-sta
 step ``push_step``, for ``duration`` s; each rollout runs ``settle`` s past the push
 start. A cell **recovers** when the robot has not fallen by then (pelvis height, torso
 tilt, a floor contact off the feet or a non-finite state, see :mod:`dcmjax.wbc.kinematics`).
-Batches are padded to powers of two (``lip.pad_size``) so a few compiled shapes serve all,
+Batches are padded to powers of two (``lip.pad_size``; on a CPU cut into pieces of 16
+first, :func:`dcmjax.sim.common.split_pieces`) so few compiled shapes serve all,
 and sharded over ``mesh`` (default: all local devices, :mod:`dcmjax.shard`) as the LIP
 backend's are; on one device nothing changes.
 
