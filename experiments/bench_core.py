@@ -39,6 +39,11 @@ Sections
    at 1 kHz on the robot) and the ratios.
 5. where the tick's time goes: the stages of the tick jitted one by one, the size of
    the compiled program, and the stages of the batched solve (skip with --no-profile).
+
+This module parses the command line and prints the report; the measurements are in
+:mod:`experiments.bench_core_solve` (section 1) and :mod:`experiments.bench_core_tick`
+(2, 3, 5), on the inputs of :mod:`experiments.bench_core_problems`, the baseline of
+:mod:`experiments.bench_core_baseline` and the helpers of :mod:`experiments.bench_core_timing`.
 """
 
 from __future__ import annotations
@@ -47,7 +52,6 @@ import argparse
 import json
 import os
 import subprocess
-import sys
 import time
 
 PAPER_TICK_US = 45.0  # per generator tick on the robot (Matlab/Simulink, 1 kHz)
@@ -82,425 +86,26 @@ if ARGS.sync_dispatch:
     jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 
 import dcmjax  # noqa: E402
-from dcmjax import polygon  # noqa: E402
-from dcmjax.dcm import dcm_from_phase, phase_at  # noqa: E402
-from dcmjax.push import (  # noqa: E402
-    adjustment_from_error,
-    ankle_polygon,
-    ankle_terms,
-    limit_footstep,
-    make_step_adjustment,
+
+# the measurements (their modules read the dtype set above); every public name re-exported
+from experiments.bench_core_baseline import baseline_checked, baseline_step_adjustment  # noqa: E402,F401
+from experiments.bench_core_problems import (  # noqa: E402,F401
+    DTYPE,
+    on_device,
+    robot_batch,
+    solve_batch,
+    solve_problem,
+    tick_problem,
+    walking_times,
 )
-
-DTYPE = jnp.float64 if ARGS.x64 else jnp.float32
-
-
-# --- timing helpers ----------------------------------------------------------------------
-
-
-def first_call(fn, *args):
-    """Time of the first call (trace + compile + one run) [s]."""
-    t0 = time.perf_counter()
-    jax.block_until_ready(fn(*args))
-    return time.perf_counter() - t0
-
-
-def latency(cases: dict, n_calls: int, rounds: int, warm: int = 200) -> dict:
-    """Per-call latency [s] of several (fn, args) cases, interleaved in ``rounds`` rounds
-    so that a noisy neighbour hits all cases alike. Returns name -> samples array."""
-    samples = {k: [] for k in cases}
-    per_round = max(1, n_calls // rounds)
-    for fn, args in cases.values():
-        for _ in range(warm):
-            jax.block_until_ready(fn(*args))
-    for _ in range(rounds):
-        for name, (fn, args) in cases.items():
-            for _ in range(20):
-                jax.block_until_ready(fn(*args))
-            buf = np.empty(per_round)
-            for k in range(per_round):
-                t0 = time.perf_counter()
-                jax.block_until_ready(fn(*args))
-                buf[k] = time.perf_counter() - t0
-            samples[name].append(buf)
-    return {k: np.concatenate(v) for k, v in samples.items()}
-
-
-def med_p90_us(s):
-    return float(np.median(s) * 1e6), float(np.percentile(s, 90) * 1e6)
-
-
-def wall(fn, args, min_time: float, min_reps: int, max_reps: int = 10_000):
-    """Median wall time [s] of fn(*args) (already compiled and warm), repeated until
-    ``min_time`` seconds or ``max_reps`` calls have been spent (at least ``min_reps``)."""
-    ts = []
-    t_start = time.perf_counter()
-    while len(ts) < min_reps or (time.perf_counter() - t_start < min_time and len(ts) < max_reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), len(ts)
-
-
-_BYTES = {"pred": 1, "s8": 1, "u8": 1, "s16": 2, "u16": 2, "f16": 2, "bf16": 2, "s32": 4, "u32": 4,
-          "f32": 4, "s64": 8, "u64": 8, "f64": 8}
-
-
-def count_thunks(jitted, *args):
-    """(top-level ops of the compiled program, YNNPACK fusions among them, largest
-    top-level buffer [bytes]).
-
-    XLA:CPU runs one thunk per top-level op. Its ThunkExecutor runs them inline on the
-    calling thread only if every buffer is <= 512 bytes (or the program is a chain, or
-    has <= 8 thunks); otherwise it schedules them on its thread pool."""
-    import re
-
-    text = jitted.lower(*args).compile().as_text()
-    entry = text[text.index("ENTRY"):]
-    entry = entry[: entry.index("\n}")]
-    ops = re.findall(r"= \S+ ([\w-]+)\(", entry)
-    ops = [o for o in ops if o not in ("parameter", "constant", "get-tuple-element", "bitcast")]
-    biggest = 0
-    for line in entry.splitlines()[1:]:
-        m = re.match(r"\s*(?:ROOT )?\S+ = (.*?) [\w-]+\(", line)
-        if not m:
-            continue
-        for dt, dims in re.findall(r"(\w+)\[([\d,]*)\]", m.group(1)):
-            if dt in _BYTES:
-                biggest = max(biggest, _BYTES[dt] * int(np.prod([int(x) for x in dims.split(",") if x] or [1])))
-    return len(ops), entry.count("__ynn_fusion"), biggest
-
-
-# --- problem set-up ----------------------------------------------------------------------
-
-
-def on_device(tree):
-    """Every leaf (Python floats included) as a device array of the benchmark dtype."""
-
-    def conv(x):
-        x = jnp.asarray(x)
-        return x.astype(DTYPE) if jnp.issubdtype(x.dtype, jnp.floating) else x
-
-    return jax.block_until_ready(jax.tree.map(conv, tree))
-
-
-def tick_problem():
-    """Params, state and inputs of one tick in single support with a large DCM error."""
-    params_py = dcmjax.GeneratorParams(foot=dcmjax.FootShape.rectangle(0.10, 0.06))
-    params = on_device(params_py)
-    footsteps = jnp.asarray(dcmjax.straight_walk(10), DTYPE)
-    state = on_device(dcmjax.init_state(footsteps))
-    gait = params.gait
-    t = float(gait.t_start + 1.0 * gait.t_step + 0.25)  # mid single support of step 2
-    ref = dcmjax.dcm_at(dcmjax.plan_dcm(footsteps, gait), gait, jnp.asarray(t, DTYPE))
-    xi = ref.xi + jnp.asarray([0.08, 0.05, 0.0], DTYPE)  # well outside the ankle set
-    inputs = on_device(dcmjax.GeneratorInputs(jnp.asarray(t, DTYPE), xi, jnp.zeros(2, DTYPE)))
-    return params_py, params, state, inputs
-
-
-def walking_times(key, gait, n_footsteps, batch):
-    """Uniform times over the walking phases (single and double supports of steps 1..n-1)."""
-    t0 = float(gait.t_start)
-    t1 = float(dcmjax.walk_duration(gait, n_footsteps))
-    return jax.random.uniform(key, (batch,), DTYPE, minval=t0, maxval=t1 - 1e-4)
-
-
-def solve_batch(key, plan, gait, batch, sigma=0.05):
-    """Random times and measured DCMs: the plan's DCM plus N(0, sigma^2) in x and y."""
-    k1, k2 = jax.random.split(key)
-    t = walking_times(k1, gait, plan.footsteps.shape[0], batch)
-    xi_ref = jax.jit(jax.vmap(dcmjax.dcm_at.raw, in_axes=(None, None, 0)))(plan, gait, t).xi
-    noise = sigma * jax.random.normal(k2, (batch, 3), DTYPE)
-    xi = xi_ref + noise.at[:, 2].set(0.0)
-    return jax.block_until_ready((t, xi))
-
-
-def robot_batch(key, params, footsteps, batch, sigma=0.05):
-    """Robots with their own (perturbed) footsteps, phase code, swing error, time, DCM."""
-    k1, k2, k3, k4, k5 = jax.random.split(key, 5)
-    n1 = footsteps.shape[0]
-    feet = footsteps[None] + jax.random.uniform(k1, (batch, n1, 3), DTYPE, -1.0, 1.0) * jnp.asarray(
-        [0.02, 0.01, 0.05], DTYPE
-    )
-    t = walking_times(k2, params.gait, n1, batch)
-    plans = jax.vmap(dcmjax.plan_dcm.raw, in_axes=(0, None))(feet, params.gait)
-    xi_ref = jax.vmap(dcmjax.dcm_at.raw, in_axes=(0, None, 0))(plans, params.gait, t).xi
-    xi = xi_ref + (sigma * jax.random.normal(k3, (batch, 3), DTYPE)).at[:, 2].set(0.0)
-    code = jax.random.randint(k4, (batch,), 0, 2 * n1, jnp.int32)
-    swing = 0.01 * jax.random.normal(k5, (batch, 2), DTYPE)
-    state = dcmjax.GeneratorState(feet, code, swing)
-    inputs = dcmjax.GeneratorInputs(t, xi, 0.5 * swing)
-    return jax.block_until_ready((state, inputs))
-
-
-# --- the push-recovery solve: baseline (the implementation before issue 13) -------------
-#
-# The ankle-set polygon and the projection as they were at commit da782d1 (before the
-# issue-13 rewrite), composed with the unchanged phase, DCM and ankle-set coefficients:
-# a 2 x 2 matmul per rotation, the merge by a one-hot permutation matmul and a cumsum,
-# reductions over the size-2 coordinate axis, jnp.ldexp for the edge scale; and the
-# checks of that time (the gait and foot checked on every call, through NumPy).
-
-
-def _old_rotate(vertices, yaw):
-    return vertices @ polygon.rotation(yaw).T
-
-
-def _old_minkowski_sum(a, b):
-    ea, eb = polygon.edges(a), polygon.edges(b)
-
-    def angles(e):
-        zero = jnp.sum(e * e, axis=-1) == 0
-        return jax.lax.stop_gradient(jnp.where(zero, 8.0, polygon.pseudo_angle(e[:, 0], e[:, 1])))
-
-    ang_a, ang_b = angles(ea), angles(eb)
-    start = a[jnp.argmin(ang_a)] + b[jnp.argmin(ang_b)]
-    e_all, key = jnp.concatenate([ea, eb]), jnp.concatenate([ang_a, ang_b])
-    k = key.shape[0]
-    pos = jnp.arange(k)
-    before = (key[None, :] < key[:, None]) | ((key[None, :] == key[:, None]) & (pos[None, :] < pos[:, None]))
-    rank = jnp.sum(before, axis=1)
-    steps = (rank[None, :] == pos[:, None]).astype(e_all.dtype) @ e_all
-    verts = start + jnp.concatenate([jnp.zeros((1, 2), a.dtype), jnp.cumsum(steps[:-1], axis=0)])
-    closed = pos >= jnp.sum(key < 8.0)
-    return jnp.where(closed[:, None], start, verts)
-
-
-def _old_project(vertices, point):
-    a = vertices
-    e = polygon.edges(a)
-    ee = jnp.sum(e * e, axis=-1)
-    d = point - a
-    de = jnp.sum(d * e, axis=-1)
-    finfo = jnp.finfo(ee.dtype)
-    ee_max = jax.lax.stop_gradient(jnp.max(ee))
-    scale = jnp.where(ee_max >= finfo.tiny, jnp.ldexp(jnp.ones_like(ee_max), jnp.frexp(ee_max)[1]), 1.0)
-    ee_n, de_n = ee / scale, de / scale
-    nondeg = jax.lax.stop_gradient(ee_n > (64.0 * finfo.eps) ** 2)
-    mid = jax.lax.stop_gradient(nondeg & (de_n > 0) & (de_n < ee_n))
-    t = jnp.where(mid, de_n / jnp.where(mid, ee_n, 1.0), jnp.where(nondeg & (de_n >= ee_n), 1.0, 0.0))
-    q = a + t[:, None] * e
-    inside = (jnp.all(jnp.where(nondeg, e[:, 0] * d[:, 1] - e[:, 1] * d[:, 0] >= 0, True)) & jnp.any(nondeg)
-              & (polygon.area(a) > 0))
-    q_boundary = q[jnp.argmin(jnp.sum((point - q) ** 2, axis=-1))]
-    return jnp.where(inside, point, q_boundary), inside
-
-
-def baseline_step_adjustment(plan, gait, foot, t, xi):
-    """``step_adjustment.raw`` with the polygon code of da782d1 (see above)."""
-    n = plan.footsteps.shape[0] - 1
-    ph = phase_at(gait, n, t)
-    ref = dcm_from_phase(plan, gait, ph)
-    terms = ankle_terms(plan.footsteps, gait, ph)
-    err = jnp.asarray(xi)[:2] - ref.xi[:2]
-    poly = _old_minkowski_sum(terms.c_cur * _old_rotate(foot.vertices, terms.yaw_cur),
-                              terms.c_next * _old_rotate(foot.vertices, terms.yaw_next))
-    err_ankle, _ = _old_project(poly, err)
-    err_step = err - err_ankle
-    dp = jnp.where(terms.index >= 0, err_step / terms.f_step, 0.0)
-    return dcmjax.StepAdjustment(terms.index, dp, terms.f_step, err, err_ankle, err_step)
-
-
-def _old_finite(name, x):
-    if not np.all(np.isfinite(np.asarray(x))):
-        raise ValueError(f"{name}: must be finite")
-
-
-def baseline_checked(jitted):
-    """The checked call of da782d1: gait and foot validated on every call."""
-
-    def call(plan, gait, foot, t, xi):
-        gait.validate()
-        foot.validate()
-        if np.shape(t) != ():
-            raise ValueError("t: expected a scalar")
-        _old_finite("t", t)
-        if np.shape(xi) not in ((2,), (3,)):
-            raise ValueError("xi: expected shape (2,) or (3,)")
-        _old_finite("xi", xi)
-        return jitted(plan, gait, foot, t, xi)
-
-    return call
-
-
-# --- the push-recovery solve: latency, batched rate, and what bounds it --------------------
-
-
-def solve_problem():
-    """Plan of a 10-step walk, the paper's virtual foot, and one instant in single support
-    with a DCM error well outside the ankle set (the footstep moves)."""
-    gait = on_device(dcmjax.Gait())
-    foot = on_device(dcmjax.FootShape.rectangle(0.10, 0.06))
-    footsteps = jnp.asarray(dcmjax.straight_walk(10), DTYPE)
-    plan = on_device(dcmjax.plan_dcm(footsteps, gait))
-    t = jnp.asarray(float(gait.t_start + 1.0 * gait.t_step + 0.25), DTYPE)
-    xi = on_device(dcmjax.dcm_at(plan, gait, t).xi + jnp.asarray([0.08, 0.05, 0.0], DTYPE))
-    return gait, foot, plan, t, xi
-
-
-def calibrate(quick: bool) -> dict:
-    """What XLA:CPU sustains here on easy code, with the threads it uses: a fused chain of
-    200 dependent multiply-adds per element over 2^20 floats (flop/s), and a loop of
-    x <- 0.999 x + 0.001 over an array of 64 MB (through memory) and of 256 KB (through
-    cache), in bytes read + written per second."""
-    min_time = 0.3 if quick else 1.0
-    n = 1 << 20
-    a = jax.block_until_ready(jax.random.uniform(jax.random.PRNGKey(5), (n,), DTYPE, 0.5, 1.0))
-    b = jax.block_until_ready(a * 0.5)
-    n_fma = 200
-
-    def chain(a, b):
-        x = a
-        for i in range(n_fma):
-            x = x * b + a if i % 2 else x * a - b
-        return x
-
-    fc = jax.jit(chain)
-    jax.block_until_ready(fc(a, b))
-    dt_fma, _ = wall(fc, (a, b), min_time, 5)
-
-    def stream(x, reps):
-        return jax.lax.fori_loop(0, reps, lambda i, y: y * 0.999 + 0.001, x)
-
-    out = {"flops": 2 * n_fma * n / dt_fma}
-    for name, size, reps in (("dram", 16 << 20, 8), ("cache", 64 << 10, 2000)):
-        x = jax.block_until_ready(jnp.ones((size,), DTYPE))
-        fs = jax.jit(stream, static_argnums=1)
-        jax.block_until_ready(fs(x, reps))
-        dt, _ = wall(fs, (x, reps), min_time, 5)
-        out[name] = 2 * x.nbytes * reps / dt
-    return out
-
-
-def measure_solve_latency(quick: bool) -> dict:
-    """Section 1, one call (everything that depends on the dispatch mode)."""
-    gait, foot, plan, t, xi = solve_problem()
-    res = {"compile_s": {}}
-    old_jit = jax.jit(baseline_step_adjustment)
-    new_jit = dcmjax.step_adjustment.jitted
-    fast_full = make_step_adjustment(gait, foot)
-    fast = make_step_adjustment(gait, foot, ("index", "dp"))
-    full_args, fast_args = (plan, gait, foot, t, xi), (plan, t, xi)
-    x_small = jnp.zeros(3, DTYPE)
-    cases = {
-        "floor": (jax.jit(lambda x: x + 1), (x_small,)),
-        "floor_full": (jax.jit(lambda plan, gait, foot, t, xi: t + 1), full_args),
-        "floor_fast": (jax.jit(lambda plan, t, xi: t + 1), fast_args),
-        "floor_fast_out": (jax.jit(lambda plan, t, xi: ((t > 0).astype(jnp.int32), xi[:2] + 1)), fast_args),
-        "old_jit": (old_jit, full_args),
-        "old_checked": (baseline_checked(old_jit), full_args),
-        "new_jit": (new_jit, full_args),
-        "new_checked": (dcmjax.step_adjustment, full_args),
-        "fast_full": (fast_full, fast_args),
-        "fast": (fast, fast_args),
-    }
-    for k, (fn, a) in cases.items():
-        if k != "old_checked" and k != "new_checked":
-            res["compile_s"][k] = first_call(fn, *a)
-    ref, out = old_jit(*full_args), new_jit(*full_args)
-    res["check"] = {"index": int(out.index), "dp": [float(v) for v in out.dp],
-                    "max |new - old|": max(float(jnp.max(jnp.abs(jnp.asarray(u, float) - jnp.asarray(v, float))))
-                                           for u, v in zip(out, ref))}
-    n_calls, rounds = (600, 3) if quick else (6000, 6)
-    lat = latency(cases, n_calls, rounds)
-    res["latency_us"] = {k: med_p90_us(v) for k, v in lat.items()}
-    res["n_calls"] = len(lat["floor"])
-    res["thunks"] = {k: count_thunks(cases[k][0], *cases[k][1]) for k in ("old_jit", "new_jit", "fast_full", "fast")}
-    res["flops"] = {}
-    for k in ("floor_fast", "old_jit", "new_jit", "fast"):
-        ca = cases[k][0].lower(*cases[k][1]).compile().cost_analysis()
-        ca = ca[0] if isinstance(ca, (list, tuple)) else ca
-        res["flops"][k] = float(ca.get("flops", 0.0))
-    return res
-
-
-def measure_solve_sync_child(quick: bool):
-    """The one-call part of section 1 in a child process with synchronous CPU dispatch."""
-    return run_sync_child("--solve-latency-only", quick)
-
-
-def run_sync_child(section_flag: str, quick: bool):
-    """Run one section of this benchmark in a child process with synchronous CPU dispatch;
-    returns the JSON it prints last (None, reported, if the child fails)."""
-    cmd = [sys.executable, "-m", "experiments.bench_core", section_flag, "--sync-dispatch"]
-    cmd += ["--quick"] * quick + ["--x64"] * ARGS.x64
-    try:
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True, env=dict(os.environ),
-                             cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    except subprocess.CalledProcessError as e:  # report, do not hide the main results
-        print("  sync-dispatch child failed:\n" + e.stderr[-2000:])
-        return None
-    line = [ln for ln in out.stdout.splitlines() if ln.startswith("JSON ")][-1]
-    return json.loads(line[5:])
-
-
-def measure_solve(quick: bool) -> dict:
-    """Section 1: one call (this process, and a child with synchronous dispatch), batched."""
-    res = measure_solve_latency(quick)
-    res["sync"] = None if ARGS.no_sync_child else measure_solve_sync_child(quick)
-    gait, foot, plan, _, _ = solve_problem()
-
-    # batched: jit(vmap) over (t, xi) with plan, gait and foot shared (constants); old and
-    # new interleaved, the best of rounds
-    key = jax.random.PRNGKey(0)
-    impls = {"old": baseline_step_adjustment, "new": dcmjax.step_adjustment.raw}
-    one = {k: (lambda t, xi, f=f: f(plan, gait, foot, t, xi)) for k, f in impls.items()}
-    batches = [1_000, 10_000] if quick else [1_000, 10_000, 100_000, 1_000_000]
-    min_time, min_reps = (0.2, 3) if quick else (1.0, 3)
-    rounds = 2 if quick else 3
-    res["batched"] = []
-    for bsz in batches:
-        tb, xib = solve_batch(jax.random.fold_in(key, bsz), plan, gait, bsz)
-        row = {"batch": bsz, "chunks": -(-bsz // ARGS.chunk)}
-        fns = {k: batched(f, ARGS.chunk, bsz) for k, f in one.items()}
-        for k, fn in fns.items():
-            row[f"compile_{k}"] = first_call(fn, tb, xib)
-        best = {k: np.inf for k in fns}
-        for _ in range(rounds):
-            for k, fn in fns.items():
-                best[k] = min(best[k], wall(fn, (tb, xib), min_time, min_reps)[0])
-        for k in fns:
-            row[f"per_s_{k}"] = bsz / best[k]
-        o, nw = fns["old"](tb, xib), fns["new"](tb, xib)
-        row["moved"] = float(jnp.mean(jnp.any(nw.dp != 0, axis=-1)))
-        row["max_diff"] = float(jnp.max(jnp.abs(o.dp - nw.dp)))
-        res["batched"].append(row)
-
-    # the largest batch as consecutive calls on chunks of it (split before timing; one
-    # jit(vmap) per chunk size, dispatched asynchronously): chunks that keep the arrays
-    # between kernels in cache, against the dispatch cost of each call
-    bsz = batches[-1]
-    tb, xib = solve_batch(jax.random.fold_in(key, bsz), plan, gait, bsz)
-    res["chunk_sweep"] = []
-    for c in ([1_000, 2_000, 5_000] if quick else [2_000, 5_000, 10_000, 20_000, 50_000, 200_000]):
-        parts = jax.block_until_ready([(tb[i:i + c], xib[i:i + c]) for i in range(0, bsz, c)])
-        calls = {}
-        for k, f in one.items():
-            fv = jax.jit(jax.vmap(f))
-            calls[k] = lambda fv=fv, parts=parts: [fv(a, b) for a, b in parts]
-            jax.block_until_ready(calls[k]())
-        rate = {k: 0.0 for k in calls}
-        for _ in range(rounds):
-            for k, call in calls.items():
-                rate[k] = max(rate[k], bsz / wall(call, (), min_time, min_reps)[0])
-        res["chunk_sweep"].append((c, rate["old"], rate["new"]))
-
-    # what the batched program does per solve: XLA's cost model and its kernel count
-    cb = 4096
-    tb, xib = solve_batch(jax.random.fold_in(key, 3), plan, gait, cb)
-    costs = {}
-    for k, f in one.items():
-        fv = jax.jit(jax.vmap(f))
-        ca = fv.lower(tb, xib).compile().cost_analysis()
-        ca = ca[0] if isinstance(ca, (list, tuple)) else ca
-        costs[k] = {q: float(ca.get(q, 0.0)) / cb for q in ("flops", "transcendentals", "bytes accessed")}
-        costs[k]["kernels"] = count_thunks(fv, tb, xib)[0]
-    res["cost_per_solve"] = costs
-    res["calibration"] = calibrate(quick)
-    return res
+from experiments.bench_core_solve import batched, calibrate, measure_solve, measure_solve_latency  # noqa: E402,F401
+from experiments.bench_core_solve import measure_solve_sync_child  # noqa: E402,F401
+from experiments.bench_core_tick import measure_throughput, measure_tick, profile_stages  # noqa: E402,F401
+from experiments.bench_core_tick import measure_tick_sync_child  # noqa: E402,F401
+from experiments.bench_core_timing import count_thunks, first_call, latency, med_p90_us  # noqa: E402,F401
+from experiments.bench_core_timing import run_sync_child, wall  # noqa: E402,F401
 
 
 def print_solve(r: dict) -> None:
@@ -595,156 +200,6 @@ def print_solve(r: dict) -> None:
           f"{1e7 * c['bytes accessed'] / 1e9:.0f} GB/s between kernels")
 
 
-# --- sections ----------------------------------------------------------------------------
-
-
-def measure_tick(quick: bool) -> dict:
-    """Section 1 (everything that depends on the dispatch mode)."""
-    n_calls, rounds = (600, 3) if quick else (6000, 6)
-    params_py, params, state, inputs = tick_problem()
-    tick_jit = dcmjax.generator_tick.jitted
-    tick_checked = dcmjax.generator_tick
-
-    res = {"compile_s": {}}
-    res["compile_s"]["generator_tick.jitted"] = first_call(tick_jit, params, state, inputs)
-    res["compile_s"]["generator_tick (checked)"] = first_call(tick_checked, params, state, inputs)
-    res["compile_s"]["generator_tick.jitted, Python-float params"] = first_call(tick_jit, params_py, state, inputs)
-
-    _, out = tick_jit(params, state, inputs)
-    res["stepping_active"] = bool(out.index >= 0) and bool(jnp.any(out.dp != 0))
-    vec = lambda x: "(" + ", ".join(f"{float(v):+.4f}" for v in np.asarray(x)) + ")"  # noqa: E731
-    res["tick_check"] = {
-        "kind": int(out.kind), "step": int(out.step), "index": int(out.index),
-        "xi_error": vec(out.xi_error), "dp": vec(out.dp), "dp_unlimited": vec(out.dp_unlimited),
-    }
-
-    x_small = jnp.zeros(3, DTYPE)
-    floor = jax.jit(lambda x: x + 1)
-    res["compile_s"]["floor jit(x + 1)"] = first_call(floor, x_small)
-    leaves = jax.tree.leaves((params, state, inputs))
-    n_out = len(jax.tree.leaves(jax.eval_shape(tick_jit, params, state, inputs)))
-    sig_floor = jax.jit(lambda *xs: tuple(xs[k % len(xs)] + 1 for k in range(n_out)))
-    res["compile_s"]["floor, tick signature"] = first_call(sig_floor, *leaves)
-    res["n_in"], res["n_out"] = len(leaves), n_out
-
-    # diagnostic: the same tick with one input and one output array (ravel_pytree)
-    from jax.flatten_util import ravel_pytree
-
-    flat_in, unravel = ravel_pytree((params, state, inputs))
-    tick_packed = jax.jit(lambda v: ravel_pytree(dcmjax.generator_tick.raw(*unravel(v)))[0])
-    res["compile_s"]["tick, packed in/out (diagnostic)"] = first_call(tick_packed, flat_in)
-
-    cases = {
-        "floor": (floor, (x_small,)),
-        "tick_packed": (tick_packed, (flat_in,)),
-        "tick": (tick_jit, (params, state, inputs)),
-        "floor_sig": (sig_floor, tuple(leaves)),
-        "tick_checked": (tick_checked, (params, state, inputs)),
-        "tick_pyfloat": (tick_jit, (params_py, state, inputs)),
-    }
-    lat = latency(cases, n_calls, rounds)
-    res["latency_us"] = {k: med_p90_us(v) for k, v in lat.items()}
-    res["n_calls"] = len(lat["tick"])
-    res["thunks"], res["ynn"], res["max_buffer"] = count_thunks(tick_jit, params, state, inputs)
-    return res
-
-
-def measure_tick_sync_child(quick: bool):
-    """Section 1 again in a child process with jax_cpu_enable_async_dispatch=False."""
-    return run_sync_child("--tick-only", quick)
-
-
-def batched(fn1, chunk: int, batch: int):
-    """jit(vmap(fn1)) over the leading axis of the args; when the batch is larger than
-    ``chunk``, lax.map over chunks (vmap of ``chunk`` elements each) to bound memory."""
-    if batch <= chunk:
-        return jax.jit(jax.vmap(fn1))
-    return jax.jit(lambda *a: jax.lax.map(lambda x: fn1(*x), a, batch_size=chunk))
-
-
-def measure_throughput(quick: bool) -> dict:
-    """Section 3: ticks/s (the solves are in section 1)."""
-    res = {"tick": []}
-    footsteps = jnp.asarray(dcmjax.straight_walk(10), DTYPE)
-    key = jax.random.PRNGKey(0)
-    min_time, min_reps = (0.2, 3) if quick else (1.5, 5)
-
-    params = on_device(dcmjax.GeneratorParams(foot=dcmjax.FootShape.rectangle(0.10, 0.06)))
-    tick_v = jax.vmap(dcmjax.generator_tick.raw, in_axes=(None, 0, 0))
-    for b in [1_000, 10_000] if quick else [1_000, 100_000]:
-        state, inputs = robot_batch(jax.random.fold_in(key, 7 * b), params, footsteps, b)
-        fn = jax.jit(tick_v)
-        tc = first_call(fn, params, state, inputs)
-        for _ in range(3):
-            jax.block_until_ready(fn(params, state, inputs))
-        dt, reps = wall(fn, (params, state, inputs), min_time, min_reps)
-        _, out = fn(params, state, inputs)
-        moved = float(jnp.mean(jnp.any(out.dp != 0, axis=-1)))
-        res["tick"].append(dict(batch=b, compile_s=tc, time_s=dt, reps=reps, per_s=b / dt, moved=moved))
-    return res
-
-
-def profile_stages(quick: bool) -> dict:
-    """Section 4: the tick's stages jitted one by one (latency) and batched (throughput)."""
-    _, params, state, inputs = tick_problem()
-    gait, foot, feet = params.gait, params.foot, state.footsteps
-    n = feet.shape[0] - 1
-    plan = dcmjax.plan_dcm(feet, gait)
-    ph = phase_at(gait, n, inputs.t)
-    ref = dcm_from_phase(plan, gait, ph)
-    terms = ankle_terms(plan.footsteps, gait, ph)
-    err = inputs.xi[:2] - ref.xi[:2]
-    poly = ankle_polygon(terms, foot)
-    stance = feet[2]
-    stages = {
-        "phase_at": (lambda g, t: phase_at(g, n, t), (gait, inputs.t)),
-        "plan_dcm (backward recursion)": (dcmjax.plan_dcm.raw, (feet, gait)),
-        "dcm_from_phase": (dcm_from_phase, (plan, gait, ph)),
-        "ankle_terms": (ankle_terms, (plan.footsteps, gait, ph)),
-        "polygon.rotate": (polygon.rotate, (foot.vertices, terms.yaw_cur)),
-        "ankle_polygon (rotate x2 + Minkowski sum)": (ankle_polygon, (terms, foot)),
-        "polygon.project": (polygon.project, (poly, err)),
-        "adjustment_from_error (polygon + project)": (adjustment_from_error, (terms, foot, err)),
-        "limit_footstep": (limit_footstep, (feet[3, :2], stance, params.limits)),
-        "step_adjustment (phase..adjustment)": (dcmjax.step_adjustment.raw, (plan, gait, foot, inputs.t, inputs.xi)),
-        "generator_tick (all)": (dcmjax.generator_tick.raw, (params, state, inputs)),
-    }
-    jitted = {k: (jax.jit(f), a) for k, (f, a) in stages.items()}
-    for f, a in jitted.values():
-        jax.block_until_ready(f(*a))
-    n_calls, rounds = (300, 2) if quick else (3000, 3)
-    lat = latency(jitted, n_calls, rounds, warm=100)
-    res = {"latency": {}, "thunks": {}, "batched": {}}
-    for k, (f, a) in jitted.items():
-        res["latency"][k] = med_p90_us(lat[k])
-        res["thunks"][k] = count_thunks(f, *a)
-
-    # batched stages of the push-recovery solve
-    b = 10_000 if quick else 100_000
-    t, xi = solve_batch(jax.random.PRNGKey(1), plan, gait, b)
-    V = jax.vmap
-    phs = jax.jit(V(lambda t: phase_at(gait, n, t)))(t)
-    refs = jax.jit(V(lambda p: dcm_from_phase(plan, gait, p)))(phs)
-    trs = jax.jit(V(lambda p: ankle_terms(plan.footsteps, gait, p)))(phs)
-    errs = xi[:, :2] - refs.xi[:, :2]
-    polys = jax.jit(V(lambda tr: ankle_polygon(tr, foot)))(trs)
-    bstages = {
-        "phase_at": (V(lambda t: phase_at(gait, n, t)), (t,)),
-        "dcm_from_phase": (V(lambda p: dcm_from_phase(plan, gait, p)), (phs,)),
-        "ankle_terms": (V(lambda p: ankle_terms(plan.footsteps, gait, p)), (phs,)),
-        "ankle_polygon (rotate x2 + Minkowski sum)": (V(lambda tr: ankle_polygon(tr, foot)), (trs,)),
-        "polygon.project": (V(polygon.project), (polys, errs)),
-        "step_adjustment (all)": (V(lambda t, x: dcmjax.step_adjustment.raw(plan, gait, foot, t, x)), (t, xi)),
-    }
-    min_time, min_reps = (0.2, 3) if quick else (1.0, 5)
-    for k, (f, a) in bstages.items():
-        f = jax.jit(f)
-        jax.block_until_ready(f(*a))
-        dt, _ = wall(f, a, min_time, min_reps)
-        res["batched"][k] = (b, dt, b / dt)
-    return res
-
-
 # --- report ------------------------------------------------------------------------------
 
 
@@ -791,7 +246,7 @@ def main():
     # 1. the push-recovery solve ----------------------------------------------------------
     print("\n[1] push-recovery solve (step_adjustment): one call against the dispatch floor, batched rate; "
           "baseline vs new")
-    solve = measure_solve(ARGS.quick)
+    solve = measure_solve(ARGS.quick, ARGS.chunk, not ARGS.no_sync_child, ARGS.x64)
     print_solve(solve)
     if ARGS.solve_only:
         print(f"\ntotal script time {time.perf_counter() - t_script:.1f} s")
@@ -800,7 +255,7 @@ def main():
     # 2. tick latency ---------------------------------------------------------------------
     print("\n[2] single-tick latency (per call, block_until_ready, device-resident inputs)")
     tick = measure_tick(ARGS.quick)
-    sync = None if ARGS.no_sync_child else measure_tick_sync_child(ARGS.quick)
+    sync = None if ARGS.no_sync_child else measure_tick_sync_child(ARGS.quick, ARGS.x64)
     chk = tick["tick_check"]
     print(f"  test tick: kind {chk['kind']} (1 = single support), step {chk['step']}, "
           f"xi error {chk['xi_error']} m -> moves footstep {chk['index']} by {chk['dp']} m "

@@ -38,6 +38,9 @@ is written to DIR/NAME.mp4 when imageio-ffmpeg is installed, as before.
 Rendering needs an OpenGL backend: MUJOCO_GL if set, else EGL, then OSMesa, each tried
 in a subprocess first. With none, the script prints one line and exits 0. On a headless
 Debian machine without a GPU, ``apt-get install libosmesa6`` gives OSMesa.
+
+The frames are drawn by :mod:`experiments.render_frames`, the files written by
+:mod:`experiments.render_media`.
 """
 
 from __future__ import annotations
@@ -46,10 +49,12 @@ import argparse
 import os
 import subprocess
 import sys
-import warnings
 
 import numpy as np
 
+from experiments.render_frames import BLUE, ORANGE, RED, WHITE, annotate_frame, render_frames
+from experiments.render_frames import scene_option  # noqa: F401 (re-exported)
+from experiments.render_media import gif_frame_time, save_gif, save_mp4, save_strip
 from experiments.robot_args import add_robot_args, load
 
 NO_GL = "skipping rendering: no OpenGL backend (set MUJOCO_GL=egl or osmesa)"
@@ -163,210 +168,6 @@ def simulate_walking(impulse: float, direction_deg: float, push_time: float, dur
     tr = jax.tree_util.tree_map(np.asarray, tr)
     return (h, tr.t.astype(float), tr.qpos.astype(float), tr.fallen, push, tr.xi_ref, tr.xi, tr.footsteps, feet,
             tr.cop.astype(float), tr.ss_duration.astype(float))
-
-
-def _project(cam, points, size):
-    """Pixel coordinates (n, 2) (column, row) of world points (n, 3) in a rendered frame."""
-    hgt, wid = size
-    pos, fwd, up = (np.asarray(v, float) for v in (cam.pos, cam.forward, cam.up))
-    right = np.cross(fwd, up)
-    v = np.atleast_2d(points) - pos
-    depth = v @ fwd
-    half_h = 0.5 * (cam.frustum_top - cam.frustum_bottom)
-    half_w = cam.frustum_width if cam.frustum_width > 0 else half_h * wid / hgt
-    x = cam.frustum_near * (v @ right) / depth - cam.frustum_center
-    y = cam.frustum_near * (v @ up) / depth - 0.5 * (cam.frustum_top + cam.frustum_bottom)
-    return np.stack([0.5 * wid * (1 + x / half_w), 0.5 * hgt * (1 - y / half_h)], axis=1)
-
-
-def _add_box(scn, pos, yaw, half, rgba):
-    import mujoco
-
-    if scn.ngeom >= scn.maxgeom:
-        return
-    c, s = np.cos(yaw), np.sin(yaw)
-    mat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    mujoco.mjv_initGeom(scn.geoms[scn.ngeom], mujoco.mjtGeom.mjGEOM_BOX, np.asarray(half, float),
-                        np.asarray(pos, float), mat.ravel(), np.asarray(rgba, np.float32))
-    scn.ngeom += 1
-
-
-def scene_option(m):
-    """MuJoCo's default geom groups (0-2), or every group where the robot has hardly any
-    visible geom there (a mesh-free model such as the shared G1: its collision primitives,
-    group 3, are then all there is to see)."""
-    import mujoco
-
-    opt = mujoco.MjvOption()
-    on_robot = (m.geom_bodyid != 0) & (m.geom_rgba[:, 3] > 0)
-    if int(np.sum(on_robot & (m.geom_group < 3))) < 8:
-        opt.geomgroup[:] = 1
-    return opt
-
-
-def render_frames(h, qpos_list, times, push, size, azimuth, elevation, distance, lookat, footsteps=None,
-                  planned=None, points=None):
-    """Render one RGB frame (H, W, 3) per qpos; the push arrow is drawn while it acts.
-
-    lookat: (3,) or one (3,) per frame (a following camera). footsteps: optional
-    (frames, n, 3) footsteps to draw as flat boxes (orange where they differ from
-    ``planned`` (n, 3), grey otherwise). points: optional, per frame an (m, 3) array of
-    world points to project into that frame.
-    Returns (frames, marks, coms, pixels): marks[i] = pixel positions (4, 2) of the
-    look-at point on the floor, the look-at point at CoM height, the CoM, the CoM on the
-    floor; coms the CoM world positions (n, 3); pixels[i] the (m, 2) pixel positions
-    (column, row) of points[i] (None without ``points``)."""
-    import mujoco
-
-    m = h.mj
-    d = mujoco.MjData(m)
-    renderer = mujoco.Renderer(m, height=size[0], width=size[1])
-    cam = mujoco.MjvCamera()
-    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-    cam.distance, cam.azimuth, cam.elevation = distance, azimuth, elevation
-    fdir = np.array([np.cos(push.direction), np.sin(push.direction), 0.0])
-    lookats = np.broadcast_to(np.asarray(lookat, float), (len(qpos_list), 3))
-    frames, marks, coms, pixels = [], [], [], []
-    opt = scene_option(m)
-    for i, (q, t) in enumerate(zip(qpos_list, times)):
-        lookat = lookats[i]
-        cam.lookat[:] = lookat
-        d.qpos[:] = q
-        d.qvel[:] = 0.0
-        mujoco.mj_forward(m, d)
-        renderer.update_scene(d, camera=cam, scene_option=opt)
-        scn = renderer.scene
-        if footsteps is not None:
-            for f, f0 in zip(footsteps[i], planned):
-                moved = np.linalg.norm(f[:2] - f0[:2]) > 5e-3
-                _add_box(scn, (f[0], f[1], h.ground + 0.001), f[2], (*h.sole_half[0], 0.001),
-                         (1.0, 0.55, 0.0, 0.8) if moved else (0.6, 0.6, 0.6, 0.6))
-        if push.start - 1e-4 <= t < push.start + push.duration - 1e-4 and scn.ngeom < scn.maxgeom:
-            tip = d.xipos[h.root]
-            g = scn.geoms[scn.ngeom]
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                                np.array([0.9, 0.1, 0.1, 1.0], np.float32))
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.05, tip - 0.6 * fdir, tip - 0.12 * fdir)
-            scn.ngeom += 1
-        frames.append(renderer.render().copy())
-        com = d.subtree_com[h.root].copy()
-        pts = np.array([[lookat[0], lookat[1], 0.0], [lookat[0], lookat[1], com[2]], com, [com[0], com[1], 0.0]])
-        marks.append(_project(scn.camera[0], pts, size))
-        coms.append(com)
-        pixels.append(None if points is None else _project(scn.camera[0], np.asarray(points[i], float), size))
-    renderer.close()
-    return frames, marks, np.array(coms), pixels
-
-
-def save_strip(path, frames, marks, rel_times, captions, title, fallen=None):
-    """Frames side by side; white dashed: look-at point; orange: CoM and its floor point;
-    ``captions``: one line per frame under its time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    n = len(frames)
-    hgt, wid = frames[0].shape[:2]
-    fig, axes = plt.subplots(1, n, figsize=(1.9 * n, 1.9 * hgt / wid + 0.9), squeeze=False)
-    fallen = np.zeros(n, bool) if fallen is None else fallen
-    for ax, img, mk, t, cap, fell in zip(axes[0], frames, marks, rel_times, captions, fallen):
-        ax.imshow(img)
-        ax.plot(mk[:2, 0], mk[:2, 1], color="white", ls="--", lw=1.0)
-        ax.plot(mk[2:, 0], mk[2:, 1], color="tab:orange", lw=1.0)
-        ax.plot(mk[2, 0], mk[2, 1], "o", color="tab:orange", ms=5, mec="k", mew=0.5)
-        ax.set_xlim(0, wid)
-        ax.set_ylim(hgt, 0)
-        ax.set_title(f"t = {t:+.2f} s" + (" (fallen, frozen)" if fell else "") + f"\n{cap}", fontsize=9)
-        ax.axis("off")
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-BLUE, WHITE, RED, ORANGE = (40, 110, 255), (255, 255, 255), (235, 30, 30), (255, 140, 0)
-
-
-def _font(px):
-    from PIL import ImageFont
-
-    try:
-        return ImageFont.load_default(size=px)  # FreeType (Pillow >= 10.1)
-    except TypeError:
-        return ImageFont.load_default()
-
-
-def annotate_frame(img, header, legend, dots=(), trails=(), rings=()):
-    """One animation frame: ``img`` (H, W, 3) uint8 with text and 2-D marks drawn over it.
-
-    header: text at the top left; legend: [(text, rgb), ...] along the bottom; dots/rings:
-    [((col, row), rgb), ...] filled / open circles; trails: [((m, 2) pixels, rgb), ...]
-    polylines. Returns a PIL RGB image."""
-    from PIL import Image, ImageDraw
-
-    im = Image.fromarray(np.ascontiguousarray(img))
-    dr = ImageDraw.Draw(im)
-    hgt = im.height
-    r = max(3, hgt // 54)
-    for px, rgb in trails:
-        px = np.asarray(px, float)
-        px = px[np.all(np.isfinite(px), axis=1)]
-        if len(px) > 1:
-            dr.line([tuple(q) for q in px], fill=rgb, width=max(1, r // 2))
-    for (x, y), rgb in rings:
-        dr.ellipse([x - r - 1, y - r - 1, x + r + 1, y + r + 1], outline=rgb, width=2)
-    for (x, y), rgb in dots:
-        dr.ellipse([x - r, y - r, x + r, y + r], fill=rgb, outline=(0, 0, 0))
-    f = _font(max(9, hgt // 20))
-    dr.text((4, 3), header, fill=WHITE, font=f, stroke_width=1, stroke_fill=(0, 0, 0))
-    x = 4
-    y = hgt - max(9, hgt // 20) - 5
-    for text, rgb in legend:
-        dr.text((x, y), text, fill=rgb, font=f, stroke_width=1, stroke_fill=(0, 0, 0))
-        x += dr.textlength(text, font=f) + 8
-    return im
-
-
-def gif_frame_time(fps):
-    """The frame time [s] nearest 1/fps that a GIF can hold (whole centiseconds, >= 0.02 s)."""
-    return max(2, round(100.0 / fps)) / 100.0
-
-
-def save_gif(path, images, frame_time, colors=96):
-    """Animated GIF of PIL images (``frame_time`` [s] each, a multiple of 0.01 s; looping).
-
-    One palette for all frames: median cut over a sample of them, plus the exact colours of
-    the marks (too few pixels to survive the cut otherwise); no dithering (smaller files)."""
-    from PIL import Image
-
-    step = max(1, len(images) // 8)
-    sample = images[::step]
-    atlas = Image.new("RGB", (images[0].width, images[0].height * len(sample)))
-    for k, im in enumerate(sample):
-        atlas.paste(im, (0, k * images[0].height))
-    exact = [BLUE, WHITE, RED, ORANGE, (0, 0, 0)]
-    cut = atlas.quantize(colors=colors - len(exact), method=Image.Quantize.MEDIANCUT)
-    pal = Image.new("P", (1, 1))
-    pal.putpalette(cut.getpalette()[:3 * (colors - len(exact))] + [c for rgb in exact for c in rgb])
-    frames = [im.quantize(palette=pal, dither=Image.Dither.NONE) for im in images]
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=round(1000 * frame_time), loop=0,
-                   optimize=True, disposal=1)
-
-
-def save_mp4(path, images, fps: float):
-    """MP4 via imageio-ffmpeg; returns False (and writes nothing) where it is not installed."""
-    try:
-        import imageio_ffmpeg
-    except ImportError:
-        return False
-    warnings.filterwarnings("ignore", message="os.fork", category=RuntimeWarning)  # ffmpeg subprocess
-    w = imageio_ffmpeg.write_frames(path, images[0].size, fps=fps, macro_block_size=1)
-    w.send(None)
-    for im in images:
-        w.send(np.ascontiguousarray(np.asarray(im)))
-    w.close()
-    return True
 
 
 def main(argv=None):
