@@ -84,7 +84,9 @@ class ShardedBatch:
         self.batched = NamedSharding(mesh, P(AXIS))
         self.replicated = NamedSharding(mesh, P())
         shardings = tuple(self.batched if a == 0 else self.replicated for a in self.in_axes)
-        self._jit = jax.jit(fn, in_shardings=shardings, out_shardings=self.batched)
+        # the jitted function over arguments already placed (batched ones a multiple of
+        # n_devices long, laid out ``self.batched``; the rest ``self.replicated``)
+        self.jitted = jax.jit(fn, in_shardings=shardings, out_shardings=self.batched)
 
     def _batch_size(self, args) -> int:
         sizes = {np.shape(leaf)[0] for a, x in zip(self.in_axes, args) if a == 0 for leaf in jax.tree_util.tree_leaves(x)}
@@ -108,7 +110,7 @@ class ShardedBatch:
 
         placed = [jax.tree_util.tree_map(pad, x) if a == 0 else jax.device_put(x, self.replicated)
                   for a, x in zip(self.in_axes, args)]
-        return self._jit(*placed), k
+        return self.jitted(*placed), k
 
     def __call__(self, *args):
         out, k = self.padded(*args)

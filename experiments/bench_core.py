@@ -177,7 +177,9 @@ def print_solve(r: dict) -> None:
     print(f"    {'chunk':>9s} {'baseline/s':>11s} {'new/s':>11s} {'new/old':>8s} {'ns/solve':>9s}")
     for c, vo, vn in r["chunk_sweep"]:
         print(f"    {c:>9d} {fmt_rate(vo):>11s} {fmt_rate(vn):>11s} {vn / vo:>7.2f}x {1e9 / vn:>9.0f}")
-    best = max(max(row["per_s_new"] for row in r["batched"]), max(v for _, _, v in r["chunk_sweep"]))
+    for bsz, n_dev, v in r.get("sharded", []):
+        print(f"  batch {bsz} sharded over {n_dev} devices (dcmjax.shard): {fmt_rate(v)} solves/s")
+    best = best_solves_per_s(r)
     print(f"  best: {fmt_rate(best)} solves/s; goal 1e7 on {os.cpu_count()} cores: "
           f"{'MET' if best >= GOAL_SOLVES_PER_S else 'NOT met'} ({best / GOAL_SOLVES_PER_S:.2g}x of it)")
 
@@ -219,6 +221,12 @@ def git_state():
 
 def fmt_rate(x):
     return f"{x:.3g}"
+
+
+def best_solves_per_s(solve: dict) -> float:
+    """The best batched rate of section 1: one jit(vmap), chunked calls, or sharded."""
+    rates = [row["per_s_new"] for row in solve["batched"]] + [v for _, _, v in solve["chunk_sweep"]]
+    return max(rates + [v for _, _, v in solve.get("sharded", [])])
 
 
 def main():
@@ -346,7 +354,7 @@ def main():
     # summary table ----------------------------------------------------------------------
     print("\nsummary")
     r_fast = ls["fast"][0] / ls["floor_fast"][0]
-    best_rate = max(max(r["per_s_new"] for r in solve["batched"]), max(v for _, _, v in solve["chunk_sweep"]))
+    best_rate = best_solves_per_s(solve)
     rows = [
         ("dispatch floor jit(x + 1) [us]", f"{ls['floor'][0]:.1f}", ""),
         ("solve floor, (plan, t, xi) -> t + 1 [us]", f"{ls['floor_fast'][0]:.1f}", ""),

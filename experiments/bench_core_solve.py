@@ -150,6 +150,21 @@ def measure_solve(quick: bool, chunk: int, sync_child: bool, x64: bool) -> dict:
                 rate[k] = max(rate[k], bsz / wall(call, (), min_time, min_reps)[0])
         res["chunk_sweep"].append((c, rate["old"], rate["new"]))
 
+    # the same solves over every local device (dcmjax.shard; on a CPU the experiments split
+    # the host into one device per core, see experiments/__init__): a slice per device
+    res["sharded"] = []
+    n_dev = jax.local_device_count()
+    if n_dev > 1:
+        from dcmjax import shard
+
+        fn = shard.shard_batch(jax.vmap(one["new"]), in_axes=(0, 0))
+        for bsz in [shard.round_up(b, n_dev) for b in ([10_000] if quick else [10_000, 100_000])]:
+            tb, xib = solve_batch(jax.random.fold_in(key, bsz), plan, gait, bsz)
+            args = [jax.device_put(x, fn.batched) for x in (tb, xib)]
+            first_call(fn.jitted, *args)
+            best = min(wall(fn.jitted, args, min_time, min_reps)[0] for _ in range(rounds))
+            res["sharded"].append((bsz, n_dev, bsz / best))
+
     # what the batched program does per solve: XLA's cost model and its kernel count
     cb = 4096
     tb, xib = solve_batch(jax.random.fold_in(key, 3), plan, gait, cb)
