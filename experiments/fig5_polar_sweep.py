@@ -71,6 +71,10 @@ def build_parser(doc=__doc__):
                     help="[m] (default: the robot's, 10 x 6 cm on toro); must fit inside the robot's sole")
     ap.add_argument("--k-xi", type=float, default=None, help="DCM gain K_xi [1/s] (default: the robot's, 3)")
     ap.add_argument("--params", default=None, help="JSON of tuned parameters (from experiments.tune)")
+    ap.add_argument("--stumble", type=int, choices=(0, 1), default=None,
+                    help="stumble recovery, eqs. (27)/(28), during the sweep: 1 on, 0 off (default: the "
+                         "backend's, on for the LIP as in the paper's generator, off for the walking MJX "
+                         "robot, whose sweeps in docs/ ran without it)")
     ap.add_argument("--mjx-standing", action="store_true",
                     help="MJX backend: push the standing robot instead of the walking one")
     ap.add_argument("--no-progress", action="store_true")
@@ -98,6 +102,8 @@ def lip_params_from_args(a):
         gen = gen._replace(foot=d.FootShape.rectangle(tuned["foot_length"], tuned["foot_width"]),
                            k_xi=jnp.asarray(tuned["k_xi"]) * jnp.ones(3))
     gen = gen._replace(timing_limits=timing_limits_from_args(a))
+    if a.stumble is not None:
+        gen = gen._replace(stumble=float(a.stumble))
     return LipParams(gen=gen, mass=a.mass, real_foot=d.FootShape.rectangle(*a.sole),
                      leg_reach=0.6 * a.com_height / 0.9)
 
@@ -179,6 +185,8 @@ def main(argv=None):
     cfg = sweep_config(a, strategies)
     try:
         cfg.validate()
+        if a.stumble is not None and a.backend == "mjx" and a.mjx_standing:
+            raise ValueError("stumble: the standing robot (--mjx-standing) takes no steps")
         if a.settle <= a.push_duration:
             raise ValueError(f"settle: must exceed the push duration {a.push_duration}, got {a.settle}")
         robot = resolve(a, default_robot="toro" if a.backend == "mjx" else None)

@@ -223,3 +223,18 @@ def test_phase_map_slice_equals_the_fig5_sweep(tmp_path):
     assert (tmp_path / "pm" / "heatmap_ankle_step.png").exists() and (tmp_path / "pm" / "polar_slices.png").exists()
     again = push_phase_map.main(common + ["--push-times", "0.05,0.55", "--out", str(tmp_path / "pm")])
     assert again["max_push_ns"] == pm["max_push_ns"] and again["config"]["timing"]["calls"] == 0
+
+
+def test_stumble_option_reaches_the_generator_and_is_refused_where_nothing_steps(tmp_path):
+    from experiments import fig5_polar_sweep as F
+    from experiments.robot_args import resolve
+
+    for flag, want in ((None, 1.0), ("0", 0.0), ("1", 1.0)):  # the LIP default: eq. (28) on
+        a = F.parse(["--backend", "lip", "--out", str(tmp_path)] + ([] if flag is None else ["--stumble", flag]))
+        resolve(a)
+        assert float(F.lip_params_from_args(a).gen.stumble) == want
+    with pytest.raises(SystemExit):  # argparse: only 0 or 1
+        F.parse(["--stumble", "2", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="stumble: the standing robot"):
+        F.main(["--backend", "mjx", "--mjx-standing", "--stumble", "1", "--directions", "4",
+                "--out", str(tmp_path / "mjx"), "--no-progress"])

@@ -115,4 +115,5 @@ class MjxWalkSweepBackend:
                    robot=robot if robot is not None else a.robot,
                    split_batches=False if getattr(a, "pad_batches", False) else None,
                    one_shape=bool(getattr(a, "one_shape", False)), push_times=push_times,
-                   timing_limits=limits_from_option(getattr(a, "timing_limits", None)))
+                   timing_limits=limits_from_option(getattr(a, "timing_limits", None)),
+                   **({} if getattr(a, "stumble", None) is None else {"stumble": float(a.stumble)}))
