@@ -238,3 +238,14 @@ def test_stumble_option_reaches_the_generator_and_is_refused_where_nothing_steps
     with pytest.raises(SystemExit, match="stumble: the standing robot"):
         F.main(["--backend", "mjx", "--mjx-standing", "--stumble", "1", "--directions", "4",
                 "--out", str(tmp_path / "mjx"), "--no-progress"])
+
+
+def test_impulse_scan_agrees_with_the_sweep_where_recovery_is_monotone(capsys):
+    from experiments import impulse_scan
+
+    # the paper's LIP setting, forward: Fig. 5's ankle + stepping maximum is 30 N s
+    impulses, ok = impulse_scan.main(["--backend", "lip", "--direction", "0", "--impulses", "28", "33", "1"])
+    assert list(impulses) == [28, 29, 30, 31, 32] and list(ok) == [True, True, True, False, False]
+    assert "first failure 31.0 N s, largest recovered 30.0 N s; monotone" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="impulses: need"):
+        impulse_scan.main(["--direction", "0", "--impulses", "5", "1", "1"])
