@@ -107,6 +107,9 @@ def _lip_setting(a, cfg):
     from dcmjax import tune as T
 
     if a.robot == "toro" and not a.mjcf:
+        if a.boundary:  # it would be ignored: the paper's setting has the paper's boundary
+            raise ValueError(f"boundary: the LIP tuner in the paper's setting (toro) uses the paper's Fig. 5 "
+                             f"boundary; --boundary ({a.boundary}) is for another --robot")
         return None, None, cfg, tuple(a.init or T.PAPER_INIT), T.EVAL_IMPULSES, {}
     from dcmjax.tune_walk import boundary_of
     from experiments import fig5_polar_sweep

@@ -90,6 +90,8 @@ def test_lip_tuner_takes_the_robots_setting_and_needs_its_boundary():
 
     with pytest.raises(SystemExit, match="boundary: the LIP tuner on unitree_g1 needs --boundary"):
         tune.main(["--backend", "lip", "--robot", "unitree_g1", "--mjcf", G1_XML, "--out", "/nonexistent"])
+    with pytest.raises(SystemExit, match="boundary: the LIP tuner in the paper's setting"):  # not silently ignored
+        tune.main(["--backend", "lip", "--boundary", "no/such/results.json", "--out", "/nonexistent"])
     if not os.path.isfile(G1_XML):
         pytest.skip("the shared G1 model is not in this checkout")
     from dcmjax import tune as T
