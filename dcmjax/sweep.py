@@ -18,6 +18,15 @@ recovered. The sweep
 3. reports the lower end of each final bracket: the largest impulse, at that
    resolution, below which every impulse evaluated recovered.
 
+Where recovery is not monotone in the impulse (a walking humanoid at an oblique direction
+can fall at 22 N s and recover at 24-33), steps 1-2 see only the levels they probe, and
+the reported maximum depends on them. ``refine="full"`` replaces both steps by one pass
+over every resolution level from 0 to ``max_impulse`` and reports the last level before
+the first failure: the largest J such that every impulse up to J on that grid recovers
+(``max_impulse / resolution + 1`` rollouts per cell: for a GPU, or a few directions). In
+every plan ``"<strategy>:largest_recovered"`` is the largest impulse that recovered among
+those evaluated; above the reported maximum it marks a recovery that is not monotone.
+
 Cells are evaluated in chunks of ``chunk`` rollouts (any grid fits in memory) and each
 finished cell is appended to ``cells.jsonl`` in the output folder at once; a sweep that
 is killed and restarted with the same configuration reloads those cells and does not
@@ -52,7 +61,9 @@ class SweepConfig:
     strategies: tuple = ("ankle", "ankle+step")
     chunk: int = 4096
     coarse_group: int = 0  # 0: every coarse level in one pass; g > 0: g levels a pass (same result)
-    refine: str = "bisect"  # "bisect": one bracket midpoint a pass; "dense": every level of every bracket in one pass
+    # "bisect": one bracket midpoint a pass; "dense": every level of every bracket in one
+    # pass; "full": every resolution level of every cell in one pass (no coarse grid)
+    refine: str = "bisect"
 
     def validate(self) -> "SweepConfig":
         if int(self.directions) < 1:
@@ -71,8 +82,8 @@ class SweepConfig:
             raise ValueError(f"chunk: must be >= 1, got {self.chunk}")
         if int(self.coarse_group) < 0:
             raise ValueError(f"coarse_group: must be >= 0, got {self.coarse_group}")
-        if self.refine not in ("bisect", "dense"):
-            raise ValueError(f"refine: 'bisect' or 'dense', got {self.refine!r}")
+        if self.refine not in ("bisect", "dense", "full"):
+            raise ValueError(f"refine: 'bisect', 'dense' or 'full', got {self.refine!r}")
         return self
 
     def directions_deg(self) -> np.ndarray:
@@ -199,6 +210,9 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
     n_bisect = max(0, math.ceil(math.log2(cfg.coarse_step / cfg.resolution) - 1e-9))
     group = int(cfg.coarse_group) or len(coarse)
     n_coarse_passes = math.ceil(len(coarse) / group)
+    if cfg.refine == "full":  # the whole grid at the final resolution is the one pass
+        coarse = np.arange(int(math.floor(cfg.max_impulse / cfg.resolution + 1e-9)) + 1) * float(cfg.resolution)
+        group, n_coarse_passes, n_bisect = len(coarse), 1, 0
     bar = progress_factory(n_coarse_passes + (1 if cfg.refine == "dense" else n_bisect)) if progress_factory else None
     upd = _PassCounter(bar) if bar else None
     times = [None] if push_times is None else [float(t) for t in push_times]
@@ -260,10 +274,19 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
         gs = [g for g in groups if g[0] == s]
         out[s] = shape([lo[g] for g in gs])
         out[s + ":saturated"] = shape([hi[g] is None for g in gs])
+        out[s + ":largest_recovered"] = shape([_largest_recovered(store, g) for g in gs])
     if push_times is not None:
         out["push_times_s"] = np.array(times)
     out["cells"] = store.cells
     return out
+
+
+def _largest_recovered(store: CellStore, group: tuple) -> float:
+    """The largest impulse that recovered among the evaluated cells of ``group``
+    (strategy, direction[, push time]); 0 where none did."""
+    key = _key(group[0], group[1], 0.0, *group[2:])
+    same = lambda k: k[:2] == key[:2] and k[3:] == key[3:]
+    return max([k[2] for k, rec in store.cells.items() if same(k) and rec["recovered"]], default=0.0)
 
 
 def _levels(lo, hi, res):
@@ -310,6 +333,8 @@ def write_results(out_dir: str, cfg: SweepConfig, result: dict, bound: np.ndarra
         "directions_deg": [float(d) for d in result["directions_deg"]],
         "max_push_ns": {s: [float(v) for v in result[s]] for s in cfg.strategies},
         "saturated": {s: [bool(v) for v in result[s + ":saturated"]] for s in cfg.strategies},
+        "largest_recovered_ns": {s: [float(v) for v in result[s + ":largest_recovered"]] for s in cfg.strategies
+                                 if s + ":largest_recovered" in result},
         "bound_ns": None if bound is None else [float(v) for v in bound],
         **{k: [float(x) for x in v] for k, v in extra_bounds.items()},
     }

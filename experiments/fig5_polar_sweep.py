@@ -47,8 +47,10 @@ def build_parser(doc=__doc__):
     ap.add_argument("--chunk", type=int, default=None, help="rollouts per batched call (default 2048)")
     ap.add_argument("--coarse-group", type=int, default=None,
                     help="coarse levels per pass, 0 = all in one pass (same result; default: 4 on a CPU, 0 otherwise)")
-    ap.add_argument("--refine", choices=["bisect", "dense"], default=None,
-                    help="bracket refinement: bisection passes (CPU default) or every level in one pass (GPU default)")
+    ap.add_argument("--refine", choices=["bisect", "dense", "full"], default=None,
+                    help="bracket refinement: bisection passes (CPU default) or every level in one pass (GPU default); "
+                         "full: every level of every cell at --resolution in one pass, the maximum before the "
+                         "first failure (robust where recovery is not monotone in the impulse)")
     ap.add_argument("--one-shape", action=argparse.BooleanOptionalAction, default=None,
                     help="pad every batch to --chunk, so one compilation serves the sweep (GPU default; "
                          "--chunk then defaults to the coarse grid's size)")

@@ -249,3 +249,28 @@ def test_impulse_scan_agrees_with_the_sweep_where_recovery_is_monotone(capsys):
     assert "first failure 31.0 N s, largest recovered 30.0 N s; monotone" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="impulses: need"):
         impulse_scan.main(["--direction", "0", "--impulses", "5", "1", "1"])
+
+
+def test_full_refinement_reports_the_last_impulse_before_the_first_failure():
+    class NonMonotone:  # like the walking toro at 45 degrees: falls at 20-23, recovers again at 24-32
+        def evaluate(self, stepping, directions, impulses):
+            j = np.asarray(impulses)
+            return {"recovered": (j < 20) | ((j >= 24) & (j < 33))}
+
+    base = dict(directions=2, max_impulse=48.0, coarse_step=8.0, resolution=1.0, strategies=("ankle+step",))
+    res = {r: run_sweep(SweepConfig(refine=r, **base), NonMonotone()) for r in ("bisect", "dense", "full")}
+    # the coarse grid 0, 8, ..., 48 never probes 20-23: bisection and the dense plan find 32
+    assert list(res["bisect"]["ankle+step"]) == [32.0, 32.0] == list(res["dense"]["ankle+step"])
+    assert list(res["full"]["ankle+step"]) == [19.0, 19.0]  # every impulse up to 19 recovers
+    for r in res.values():  # the largest recovery evaluated shows the non-monotone part
+        assert list(r["ankle+step:largest_recovered"]) == [32.0, 32.0]
+    assert len(res["full"]["cells"]) == 2 * 49  # one pass over every level of every cell
+
+    class Monotone:
+        def evaluate(self, stepping, directions, impulses):
+            return {"recovered": np.asarray(impulses) < 27.5}
+
+    same = {r: run_sweep(SweepConfig(refine=r, **base), Monotone())["ankle+step"] for r in ("bisect", "dense", "full")}
+    assert list(same["bisect"]) == list(same["dense"]) == list(same["full"]) == [27.0, 27.0]
+    with pytest.raises(ValueError, match="refine"):
+        SweepConfig(refine="thorough").validate()
