@@ -90,8 +90,11 @@ class SweepConfig:
         return np.arange(int(self.directions)) * (360.0 / int(self.directions))
 
     def coarse_impulses(self) -> np.ndarray:
-        k = int(math.floor(self.max_impulse / self.coarse_step + 1e-9))
-        return np.arange(k + 1) * float(self.coarse_step)
+        """The first pass's levels: 0, coarse_step, ... <= max_impulse (with ``refine="full"``
+        every resolution level, the whole grid)."""
+        step = self.resolution if self.refine == "full" else self.coarse_step
+        k = int(math.floor(self.max_impulse / step + 1e-9))
+        return np.arange(k + 1) * float(step)
 
 
 Cell = tuple  # (strategy, direction_deg, impulse[, push_time_s])
@@ -207,12 +210,10 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
     fp["config"].pop("coarse_group")  # how the cells are batched, not which results they give
     fp["config"].pop("refine")
     store = CellStore(os.path.join(out_dir, "cells.jsonl") if out_dir else None, fp)
-    n_bisect = max(0, math.ceil(math.log2(cfg.coarse_step / cfg.resolution) - 1e-9))
-    group = int(cfg.coarse_group) or len(coarse)
+    full = cfg.refine == "full"  # the whole grid at the final resolution is the one pass
+    n_bisect = 0 if full else max(0, math.ceil(math.log2(cfg.coarse_step / cfg.resolution) - 1e-9))
+    group = (0 if full else int(cfg.coarse_group)) or len(coarse)
     n_coarse_passes = math.ceil(len(coarse) / group)
-    if cfg.refine == "full":  # the whole grid at the final resolution is the one pass
-        coarse = np.arange(int(math.floor(cfg.max_impulse / cfg.resolution + 1e-9)) + 1) * float(cfg.resolution)
-        group, n_coarse_passes, n_bisect = len(coarse), 1, 0
     bar = progress_factory(n_coarse_passes + (1 if cfg.refine == "dense" else n_bisect)) if progress_factory else None
     upd = _PassCounter(bar) if bar else None
     times = [None] if push_times is None else [float(t) for t in push_times]
@@ -268,25 +269,35 @@ def run_sweep(cfg: SweepConfig, backend, out_dir: str | None = None, progress_fa
     if bar:
         bar.close()
     out = {"directions_deg": dirs}
+    largest = _largest_recovered(store)
     shape = lambda vals: np.array(vals).reshape(len(dirs)) if push_times is None else np.array(vals).reshape(
         len(times), len(dirs))
     for s in cfg.strategies:
         gs = [g for g in groups if g[0] == s]
         out[s] = shape([lo[g] for g in gs])
         out[s + ":saturated"] = shape([hi[g] is None for g in gs])
-        out[s + ":largest_recovered"] = shape([_largest_recovered(store, g) for g in gs])
+        out[s + ":largest_recovered"] = shape([largest.get(_group_key(g), 0.0) for g in gs])
     if push_times is not None:
         out["push_times_s"] = np.array(times)
     out["cells"] = store.cells
     return out
 
 
-def _largest_recovered(store: CellStore, group: tuple) -> float:
-    """The largest impulse that recovered among the evaluated cells of ``group``
-    (strategy, direction[, push time]); 0 where none did."""
-    key = _key(group[0], group[1], 0.0, *group[2:])
-    same = lambda k: k[:2] == key[:2] and k[3:] == key[3:]
-    return max([k[2] for k, rec in store.cells.items() if same(k) and rec["recovered"]], default=0.0)
+def _group_key(group: tuple) -> tuple:
+    """The store's key of ``group`` (strategy, direction[, push time]) without the impulse."""
+    k = _key(group[0], group[1], 0.0, *group[2:])
+    return k[:2] + k[3:]
+
+
+def _largest_recovered(store: CellStore) -> dict:
+    """``{group key: the largest impulse that recovered among its evaluated cells}``, one
+    pass over the store (groups with no recovery are absent)."""
+    best = {}
+    for k, rec in store.cells.items():
+        if rec["recovered"]:
+            g = k[:2] + k[3:]
+            best[g] = max(best.get(g, 0.0), k[2])
+    return best
 
 
 def _levels(lo, hi, res):
