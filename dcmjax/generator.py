@@ -89,11 +89,14 @@ class GeneratorState(NamedTuple):
 
 class GeneratorInputs(NamedTuple):
     """t: time since the start of the walk [s]; xi: measured DCM (3,) [m];
-    swing_error: (2,) r - r_ref of the swing foot [m] (zeros when unknown)."""
+    swing_error: (2,) r - r_ref of the swing foot [m] (zeros when unknown);
+    xi_step: (3,) the DCM that the push-recovery law (eqs. (21)-(26)) judges [m], when
+    it should differ from the one the tracking law (10) uses (default: ``xi``)."""
 
     t: jnp.ndarray
     xi: jnp.ndarray
     swing_error: jnp.ndarray
+    xi_step: jnp.ndarray | None = None
 
 
 class GeneratorOutput(NamedTuple):
@@ -158,6 +161,7 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
     timed = state.ss_change is not None  # static: the state's structure
     ph = phase_of(gait, state, inputs.t)
     code = _phase_code(ph)
+    xi_step = inputs.xi if inputs.xi_step is None else inputs.xi_step
 
     # 1. touchdown: the foot swung in the previous single support lands where it is
     prev_step, prev_ss = state.phase_code // 2, (state.phase_code % 2) == 0
@@ -178,7 +182,7 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
     if timed:
         on = (params.timing > 0) & (params.stepping > 0)
         res, ref, terms, adj = retime_and_adjust(feet_ref, feet, gait, params.foot, params.limits,
-                                                 params.timing_limits, t_ss_steps, ph, inputs.xi[:2], on,
+                                                 params.timing_limits, t_ss_steps, ph, xi_step[:2], on,
                                                  params.stepping)
         active, dp, idx = res.index >= 0, res.dp, jnp.clip(res.index, 0, n)
         # only a re-timing writes (the stored change is kept bit for bit otherwise)
@@ -187,7 +191,7 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
     else:
         ref = dcm_from_boundaries(boundaries_from_footsteps(feet_ref, gait, i), gait, ph)
         terms = ankle_terms(feet_ref, gait, ph)
-        adj = adjustment_from_error(terms, params.foot, inputs.xi[:2] - ref.xi[:2])
+        adj = adjustment_from_error(terms, params.foot, xi_step[:2] - ref.xi[:2])
         idx = jnp.clip(adj.index, 0, n)
         active = (adj.index >= 0) & (params.stepping > 0)
         target = limit_footstep(feet[idx, :2] + params.stepping * adj.dp, feet[jnp.clip(terms.stance, 0, n)],
@@ -239,6 +243,9 @@ def _check_tick(params, state, inputs):
     check_finite("inputs.xi", inputs.xi)
     check_shape("inputs.swing_error", inputs.swing_error, (2,))
     check_finite("inputs.swing_error", inputs.swing_error)
+    if inputs.xi_step is not None:
+        check_shape("inputs.xi_step", inputs.xi_step, (3,))
+        check_finite("inputs.xi_step", inputs.xi_step)
     if state.ss_change is not None:
         check_shape("state.ss_change", state.ss_change, (np.shape(state.footsteps)[0],))
         check_finite("state.ss_change", state.ss_change)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import dcmjax as d
+from dcmjax.control import tracking_vrp
 from dcmjax.generator import tick
 
 DT = 1e-3
@@ -95,6 +96,36 @@ def test_tick_update_equals_replanning(setup):
     # error left after the adjustment is the ankle part, on the boundary of the ankle set
     poly = d.ankle_set(plan, gait, params.foot, t)
     assert abs(float(d.polygon.signed_distance(poly, (xi - out.xi_ref)[:2]))) < 1e-9
+
+
+@pytest.mark.parametrize("timing", [False, True])
+def test_xi_step_drives_the_stepping_law_and_only_it(setup, timing):
+    """``GeneratorInputs.xi_step``: the footstep follows the DCM the stepping law is given,
+    the tracking law (10) the measured one; ``xi_step = xi`` is the default bit for bit."""
+    params, feet = setup
+    params = params._replace(timing=1.0 if timing else 0.0)
+    gait = params.gait
+    t = jnp.asarray(float(gait.t_start) + float(gait.t_step) + 0.1)
+    xi_plan = d.dcm_at(d.plan_dcm(feet, gait), gait, t).xi
+    xi_meas = xi_plan + jnp.array([0.04, -0.03, 0.0])
+    st0 = d.init_state(feet, timing=timing)
+    tick_ = lambda xi, xs: d.generator_tick(params, st0, d.GeneratorInputs(t, xi, jnp.zeros(2), xs))
+    s_def, o_def = tick_(xi_meas, None)
+    s_same, o_same = tick_(xi_meas, xi_meas)
+    for a, b in zip(jax.tree_util.tree_leaves((s_def, o_def)), jax.tree_util.tree_leaves((s_same, o_same))):
+        np.testing.assert_array_equal(a, b)
+    # the stepping law sees the plan's DCM: no footstep moves, the tracking acts on xi_meas
+    s_quiet, o_quiet = tick_(xi_meas, xi_plan)
+    np.testing.assert_array_equal(np.asarray(s_quiet.footsteps), np.asarray(feet))
+    np.testing.assert_allclose(o_quiet.xi_ref, xi_plan, atol=1e-12)
+    np.testing.assert_allclose(o_quiet.vrp_cmd, tracking_vrp(xi_meas, o_quiet.xi_ref, o_quiet.vrp_ref, params.k_xi,
+                                                             gait.b), atol=1e-14)
+    # ... and the other way round: a footstep moves on the DCM error of xi_step alone
+    s_move, o_move = tick_(xi_plan, xi_meas)
+    np.testing.assert_allclose(s_move.footsteps, s_def.footsteps, atol=1e-14)
+    assert np.abs(np.asarray(o_move.dp)).max() > 0.01
+    with pytest.raises(ValueError, match="inputs.xi_step"):
+        tick_(xi_meas, jnp.zeros(2))
 
 
 def test_stumble_recovery_continuous_and_commits_touchdown(setup):

@@ -95,6 +95,21 @@ def test_packaged_g1_file_finds_the_model_on_the_search_path(monkeypatch):
     assert read_robot_file("unitree_g1", mjcf=G1_XML).mjcf == G1_XML
 
 
+@needs_g1
+def test_step_vel_mix_follows_vel_mix_unless_set(tmp_path):
+    """The stepping law's DCM mix: the tracking's unless a robot file or the caller sets it
+    (the packaged G1 file sets 0, see its comment)."""
+    from dcmjax.sim.mjx_walk_tsc import default_params
+
+    p = default_params(load_robot("toro"))
+    assert p.step_vel_mix == p.vel_mix == 0.5
+    assert default_params(load_robot("toro"), vel_mix=0.3).step_vel_mix == 0.3
+    assert default_params(load_robot("toro"), vel_mix=0.3, step_vel_mix=0.1).step_vel_mix == 0.1
+    assert default_params(load_robot("unitree_g1", mjcf=G1_XML)).step_vel_mix == 0.0
+    own = write(tmp_path, "\n".join(f'{k} = "{v}"' for k, v in SIX.items()) + "\n[controller]\nvel_mix = 0.7\n")
+    assert default_params(load_robot(own)).step_vel_mix == 0.7
+
+
 WAIST_MJCF = """
 <mujoco model="waist biped">
   <option timestep="0.002"/>

@@ -8,6 +8,12 @@ from the tasks of :mod:`dcmjax.wbc`:
    velocity + (1 - ``vel_mix``) * CoM velocity; optionally seen ``xi_delay`` s late, and
    then optionally predicted forward over the CoPs applied since (:func:`predict_dcm`);
 2. **generator**: ``dcmjax.generator.tick`` -> commanded VRP and the adjusted footsteps;
+   the stepping law may judge a DCM of its own velocity mix ``step_vel_mix`` (default:
+   ``vel_mix``'s). A footstep change is the DCM error over f_step, about 7x at the start
+   of a single support, so on a robot whose trunk pitches far (the G1) the root
+   velocity's share moves the footstep back and forth, and the swing leg with it: its
+   robot file sets 0, the whole-body CoM velocity, which internal motions cannot move
+   (TORO-like: 0 loses half its backward stepping, so it keeps 0.5);
    the VRP projected on the real support polygon (the stance sole in single support, the
    hull of both soles otherwise; soles measured) -> CoP p;
 3. **ground force** (:func:`dcmjax.wbc.ground_force.ground_force`): F = m (a_xy, g + a_z),
@@ -64,7 +70,7 @@ from ..robots import Robot, load_robot
 from ..wbc import ground_force as gf
 from ..wbc import kinematics as kin
 from ..wbc import posture, swing, torso
-from ..wbc.estimate import XI_BUFFER, estimate_dcm, predict_dcm  # noqa: F401 (re-exported)
+from ..wbc.estimate import XI_BUFFER, estimate_dcm, predict_dcm, remix_dcm  # noqa: F401 (re-exported)
 from .common import Push, SwingDisturbance, swing_reference
 from .mjx_walk_results import TscResult, TscTrace, as_lip_result, landed_footsteps  # noqa: F401 (re-exported)
 
@@ -91,6 +97,9 @@ class TscParams(NamedTuple):
     kq: float = 5.0  # * posture PD of the leg joints to the keyframe [N m/rad]
     dq: float = 1.0  # * leg joint damping [N m s/rad]
     vel_mix: float = 0.5  # 1: DCM from the root velocity, 0: from the CoM velocity
+    # the mix of the DCM that the stepping law judges (module docstring, 2.); default_params
+    # makes it vel_mix's unless the robot file or the caller sets it
+    step_vel_mix: float = 0.5
     ds_time_split: float = 1.0  # 1: DS weight s = t/T_DS, 0: from the CoP position
     pelvis_min: float = 0.6  # fall: root below this height [m] (robot file: fall_root_height)
     tilt_max: float = 0.8  # fall: torso tilt above this [rad] (robot file: fall_tilt)
@@ -121,8 +130,10 @@ def default_params(robot: Robot, t_ss=None, t_ds=None, com_height=None, stepping
     unknown = sorted(set(kw) - set(TscParams._fields))
     if unknown:
         raise ValueError(f"{unknown[0]}: not a walking-controller parameter")
-    gains = dict(df["controller"], pelvis_min=df["fall_root_height"], tilt_max=df["fall_tilt"])
-    return TscParams(gen, **{**gains, **kw})
+    gains = {**df["controller"], "pelvis_min": df["fall_root_height"], "tilt_max": df["fall_tilt"], **kw}
+    if "step_vel_mix" not in gains and "vel_mix" in gains:
+        gains["step_vel_mix"] = gains["vel_mix"]  # one estimate for both laws unless told otherwise
+    return TscParams(gen, **gains)
 
 
 def walk_footsteps(robot: Robot, n_steps: int, step_length: float, d0):
@@ -296,7 +307,9 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         u_old = u_sw if timed else ph.local_time / s.t_sw
         r_ref_old = swing_reference(start_xy, gst.footsteps[jnp.clip(i + 1, 0, n), :2], u_old, 1.0)
         swing_err = jnp.where(in_ss, pts[swing_foot, :2] - r_ref_old, 0.0)
-        gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err))
+        # the stepping law's DCM: the same estimate with its own velocity mix
+        xi_step = remix_dcm(robot, d, xi, com_vel, params.vel_mix, params.step_vel_mix, s.b)
+        gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err, xi_step))
         u3, u_sw = _swing_progress(params, s, gait, gst, ph, i, u_sw, timed)
         corners = kin.sole_corners(robot, pts, rots)
         st_c = corners[stance_foot]

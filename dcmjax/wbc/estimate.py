@@ -42,3 +42,12 @@ def estimate_dcm(robot, d, k, xi_buf, cop_buf, vel_mix, lag_steps, predict, dt, 
     cops_since = cop_buf[(k - lag + jnp.arange(XI_BUFFER - 1)) % XI_BUFFER]
     xi = jnp.where(predict > 0.5, predict_dcm(xi_late, cops_since, lag, dt, b), xi_late)
     return com, com_vel, v_est, xi_now, xi, xi_buf
+
+
+def remix_dcm(robot, d, xi, com_vel, vel_mix, new_mix, b):
+    """``xi`` (3,) [m], estimated with the velocity mix ``vel_mix`` (see
+    :func:`estimate_dcm`), as the mix ``new_mix`` would give it: xi + b (new_mix - vel_mix)
+    (v_root - v_com), xy only. With a lag (``xi_delay``) the correction is the current
+    velocities'. Equal mixes return ``xi`` unchanged."""
+    v_root = d.qvel[robot.root_vadr:robot.root_vadr + 2]
+    return xi.at[:2].add(b * (new_mix - vel_mix) * (v_root - com_vel[:2]))
