@@ -18,12 +18,13 @@ def _figure(figsize):
 def save_figure(fig, path, title: str, dpi: int = 110, rect=None):
     """Title, lay out (within ``rect`` if given), write to ``path`` and close ``fig``: the
     last lines every figure script shares."""
-    import matplotlib.pyplot as plt
+    import sys
 
     fig.suptitle(title)
     fig.tight_layout(**({} if rect is None else {"rect": rect}))
     fig.savefig(path, dpi=dpi)
-    plt.close(fig)
+    if "matplotlib.pyplot" in sys.modules:  # only a pyplot figure needs closing (pyplot made it)
+        sys.modules["matplotlib.pyplot"].close(fig)
 
 
 def polar_plot(path, directions_deg, curves: dict, bound=None, title="Maximum recoverable push [N s]", styles=None,

@@ -221,6 +221,7 @@ def main(argv=None):
     # eager ops: computed in a thread while the sweep's rollouts run on the device(s)
     with ThreadPoolExecutor(1) as pool:
         bounds = pool.submit(sweep_bounds, a, cfg.directions_deg(), TIMING in strategies)
+        pool.submit(preload_plotting)  # after the bounds, while the rollouts still run
         res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
         bound, bound_timing = bounds.result()
     timing = dict(timed.summary(), setup_s=t_setup)
@@ -293,6 +294,13 @@ def enable_compilation_cache():
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     except Exception:  # an older jax without the persistent cache: compile as usual
         pass
+
+
+def preload_plotting():
+    """Import what the polar plot needs (about 0.5 s of a whole LIP sweep), off the main thread."""
+    import matplotlib.backends.backend_agg  # noqa: F401
+    import matplotlib.figure  # noqa: F401
+    import matplotlib.projections.polar  # noqa: F401
 
 
 def sweep_bounds(a, directions_deg, with_timing: bool):
