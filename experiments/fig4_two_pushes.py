@@ -293,7 +293,8 @@ def main(argv=None):
     ad = info["ankle_ds"]
     print(f"after push 2: stepping part last non-zero at t = {info['t_adj']:.3f} s (error {100 * ad['err_adj']:.2f} cm); "
           f"next DS {ad['t0']:.2f}-{ad['t1']:.2f} s: error {100 * ad['err0']:.2f} -> {100 * ad['err1']:.2f} cm; "
-          f"ankle alone afterwards: {ad['ankle_only']}; error < 1 mm from t = {ad['t_below_1mm']:.2f} s")
+          f"ankle alone afterwards: {ad['ankle_only']}; error < 1 mm "
+          + (f"from t = {ad['t_below_1mm']:.2f} s" if ad["t_below_1mm"] is not None else "never in the run"))
     print(f"wrote {path}")
 
 
