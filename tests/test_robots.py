@@ -108,6 +108,13 @@ def test_step_vel_mix_follows_vel_mix_unless_set(tmp_path):
     assert default_params(load_robot("unitree_g1", mjcf=G1_XML)).step_vel_mix == 0.0
     own = write(tmp_path, "\n".join(f'{k} = "{v}"' for k, v in SIX.items()) + "\n[controller]\nvel_mix = 0.7\n")
     assert default_params(load_robot(own)).step_vel_mix == 0.7
+    # tuned parameters (dcmjax.tune_walk.apply_params) keep the tie, and the G1's own setting
+    from dcmjax.tune_walk import apply_params
+
+    tuned = dict(foot_length=0.08, foot_width=0.03, k_xi=4.0, vel_mix=0.3)
+    assert float(apply_params(default_params(load_robot("toro")), tuned).step_vel_mix) == 0.3
+    g1 = apply_params(default_params(load_robot("unitree_g1", mjcf=G1_XML)), tuned)
+    assert float(g1.vel_mix) == 0.3 and float(g1.step_vel_mix) == 0.0
 
 
 WAIST_MJCF = """
