@@ -8,12 +8,8 @@ from the tasks of :mod:`dcmjax.wbc`:
    velocity + (1 - ``vel_mix``) * CoM velocity; optionally seen ``xi_delay`` s late, and
    then optionally predicted forward over the CoPs applied since (:func:`predict_dcm`);
 2. **generator**: ``dcmjax.generator.tick`` -> commanded VRP and the adjusted footsteps;
-   the stepping law may judge a DCM of its own velocity mix ``step_vel_mix`` (default:
-   ``vel_mix``'s). A footstep change is the DCM error over f_step, about 7x at the start
-   of a single support, so on a robot whose trunk pitches far (the G1) the root
-   velocity's share moves the footstep back and forth, and the swing leg with it: its
-   robot file sets 0, the whole-body CoM velocity, which internal motions cannot move
-   (TORO-like: 0 loses half its backward stepping, so it keeps 0.5);
+   the stepping law judges the DCM of its own velocity mix ``step_vel_mix`` (default
+   ``vel_mix``'s; the G1's robot file sets 0, see the README for why);
    the VRP projected on the real support polygon (the stance sole in single support, the
    hull of both soles otherwise; soles measured) -> CoP p;
 3. **ground force** (:func:`dcmjax.wbc.ground_force.ground_force`): F = m (a_xy, g + a_z),
