@@ -15,6 +15,40 @@ from .push import StepLimits
 from .capture import _step_regions, capture_regions, max_push_bound, max_push_bound_union, push_dcm_gain, unit_directions
 
 
+def _hashable(v):
+    """A setting value as a static jit argument: NamedTuples field by field, scalars as floats."""
+    if isinstance(v, tuple) and hasattr(v, "_fields"):
+        return type(v)(*map(_hashable, v))
+    if isinstance(v, (bool, int, str)) or v is None:
+        return v
+    return float(v)
+
+
+def _jit_per_setting(fn):
+    """``fn(directions_deg, **setting)`` compiled once per setting, as one XLA program.
+
+    The setting (scalars, limits) is static, so the plan and the regions are constants of a
+    single program that the persistent compilation cache keeps: a second process skips the
+    many small eager dispatches and compilations (about 2 s of a whole LIP sweep). Under a
+    transformation that traces the setting (``grad`` w.r.t. the mass), ``fn`` runs as is."""
+    import inspect
+
+    sig = inspect.signature(fn)
+    jitted = jax.jit(lambda deg, frozen: fn(deg, **dict(frozen)), static_argnums=1)
+
+    @functools.wraps(fn)
+    def wrapper(directions_deg, *args, **kwargs):
+        setting = sig.bind(directions_deg, *args, **kwargs).arguments
+        setting.pop(next(iter(sig.parameters)))
+        setting.update(setting.pop("setting", {}))  # the **setting catch-all
+        if any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(setting)):
+            return fn(directions_deg, **setting)
+        frozen = tuple(sorted((k, _hashable(v)) for k, v in setting.items()))
+        return jitted(jnp.asarray(directions_deg, dtype=float), frozen)
+
+    return wrapper
+
+
 # --- the paper's Fig. 5 setting -----------------------------------------------------------
 
 
@@ -101,6 +135,7 @@ def paper_bound(directions_deg=None, n_steps: int = 8, allow_stop: bool = False,
     return PaperBound(directions_deg, j, st["xi_rel"])
 
 
+@_jit_per_setting
 def sweep_bound(directions_deg, n_steps: int = 8, mass=76.0, com_height=0.9, t_ss=0.5, t_ds=0.1,
                 push_start=0.05, push_duration=0.1, limits: StepLimits = StepLimits(), **setting):
     """The bound drawn on the Fig. 5 sweeps, (D,) [N s].
@@ -226,6 +261,7 @@ def timing_dt_ranges(timing_limits, t_ss=0.5, t_ds=0.1, push_start=0.05):
     return first, step
 
 
+@_jit_per_setting
 def sweep_bound_timing(directions_deg, timing_limits=None, n_steps: int = 8, mass=76.0, com_height=0.9, t_ss=0.5,
                        t_ds=0.1, push_start=0.05, push_duration=0.1, limits: StepLimits = StepLimits(),
                        n_dirs: int = 720, **setting):

@@ -50,6 +50,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import threading
 from typing import Callable, Sequence
 
 import jax
@@ -87,6 +88,10 @@ class ShardedBatch:
         # the jitted function over arguments already placed (batched ones a multiple of
         # n_devices long, laid out ``self.batched``; the rest ``self.replicated``)
         self.jitted = jax.jit(fn, in_shardings=shardings, out_shardings=self.batched)
+        # callers may run pieces of a batch from several threads (a CPU sweep does): the first
+        # call of each batch size traces and compiles under a lock, so it happens once
+        self._compiled_sizes: set = set()
+        self._compile_lock = threading.Lock()
 
     def _batch_size(self, args) -> int:
         sizes = {np.shape(leaf)[0] for a, x in zip(self.in_axes, args) if a == 0 for leaf in jax.tree_util.tree_leaves(x)}
@@ -110,7 +115,12 @@ class ShardedBatch:
 
         placed = [jax.tree_util.tree_map(pad, x) if a == 0 else jax.device_put(x, self.replicated)
                   for a, x in zip(self.in_axes, args)]
-        return self.jitted(*placed), k
+        if size in self._compiled_sizes:
+            return self.jitted(*placed), k
+        with self._compile_lock:
+            out = self.jitted(*placed)
+            self._compiled_sizes.add(size)
+        return out, k
 
     def __call__(self, *args):
         out, k = self.padded(*args)

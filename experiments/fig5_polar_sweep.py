@@ -291,7 +291,7 @@ def enable_compilation_cache():
     path = os.environ.get("DCMJAX_JAX_CACHE", os.path.join(os.path.expanduser("~"), ".cache", "dcmjax", "jax"))
     try:
         jax.config.update("jax_compilation_cache_dir", path)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.25)
     except Exception:  # an older jax without the persistent cache: compile as usual
         pass
 

@@ -323,3 +323,19 @@ def test_gradients_finite():
         e = h * np.eye(3)[i]
         fd = (float(vg(*(args + e))[0]) - float(vg(*(args - e))[0])) / (2 * h)
         assert np.isclose(g[i], fd, rtol=1e-5)
+
+
+def test_sweep_bound_compiled_per_setting_equals_the_eager_bound_and_keeps_its_gradient():
+    """sweep_bound and sweep_bound_timing run as one program per setting (static scalars);
+    the values are the eager computation's, and a traced setting (grad w.r.t. the mass)
+    still differentiates through the eager path."""
+    deg = np.arange(0.0, 360.0, 45.0)
+    kw = dict(n_steps=3, mass=np.float64(60.0), t_ss=0.45, limits=d.StepLimits(0.25, 0.15, 0.18, 0.2))
+    for fn, args in ((c.sweep_bound, ()), (c.sweep_bound_timing, (d.TimingLimits(),))):
+        got = np.asarray(fn(deg, *args, **kw))
+        want = np.asarray(fn.__wrapped__(deg, *args, **kw))
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    # the impulse bound scales as 1 / kappa, i.e. linearly in the mass
+    g = jax.grad(lambda m: c.sweep_bound(deg, n_steps=3, mass=m)[0])(60.0)
+    j = float(c.sweep_bound(deg, n_steps=3, mass=60.0)[0])
+    np.testing.assert_allclose(float(g), j / 60.0, rtol=1e-9)

@@ -142,12 +142,32 @@ def test_split_batches_cover_every_cell_once_in_order():
     a, b = np.arange(1000.0), np.arange(1000.0) * 10
     size = lambda k: max(64, 1 << (k - 1).bit_length())
     for split in (0, 64):
-        calls.clear()
-        out = evaluate_in_chunks(run_chunk, (a, b), 600, size, split)
-        np.testing.assert_array_equal(out["sum"], a + b)
-        padded = sum(calls)
-        assert padded == (1024 + 512 if split == 0 else 64 * 10 + 64 * 7), calls
-        assert split == 0 or set(calls) == {64}, calls
+        for workers in (1, 3):  # pieces from threads: the same cells, in order
+            calls.clear()
+            out = evaluate_in_chunks(run_chunk, (a, b), 600, size, split, workers)
+            np.testing.assert_array_equal(out["sum"], a + b)
+            padded = sum(calls)
+            assert padded == (1024 + 512 if split == 0 else 64 * 10 + 64 * 7), calls
+            assert split == 0 or set(calls) == {64}, calls
+
+
+def test_lip_pieces_from_threads_give_the_sequential_results(backend):
+    """The LIP backend's CPU plan runs the pieces of a batch side by side from threads (where
+    the devices leave cores idle): every cell's outcome as when run one after another."""
+    n = 150  # three pieces of 64, the last one padded
+    cols = [np.tile([0.0, 1.0], n // 2), np.linspace(0.0, 2 * np.pi, n), np.linspace(0.0, 50.0, n)]
+    saved = backend.workers, backend.split_batches
+    results = {}
+    try:
+        backend.split_batches = True
+        for workers in (1, 3):
+            backend.workers = workers
+            results[workers] = backend.evaluate(*cols)
+    finally:
+        backend.workers, backend.split_batches = saved
+    assert 0 < results[1]["recovered"].sum() < n
+    for key in results[1]:
+        np.testing.assert_array_equal(results[1][key], results[3][key], err_msg=key)
 
 
 class _Threshold:

@@ -107,7 +107,7 @@ def split_pieces(k: int, piece: int) -> list:
     return [piece] * (k // piece) + ([k % piece] if k % piece else [])
 
 
-def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> dict:
+def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0, workers: int = 1) -> dict:
     """Evaluate a batch of cells ``chunk`` at a time for a sweep backend.
 
     columns: (B,) arrays (e.g. stepping, directions, impulses); each chunk of k cells is
@@ -115,36 +115,53 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0) -> 
     as ``run_chunk(*padded, k=k)``, which returns a dict of (k,) NumPy arrays. With
     ``split = s > 0`` a chunk is first cut by :func:`split_pieces` (pieces of s), so at
     most one piece per chunk is padded, at the price of more calls: the better choice
-    where the work, not the call, costs (a CPU). Returns the dict of (B,) arrays.
+    where the work, not the call, costs (a CPU). ``workers`` > 1 runs that many pieces at
+    once from threads: on a CPU one small batch keeps about one core busy, and XLA runs
+    calls from several threads side by side (calls from one thread run one after another).
+    ``run_chunk`` must then be safe to call from threads (a :class:`dcmjax.shard.ShardedBatch`
+    compiles each shape once under a lock). Returns the dict of (B,) arrays, in order.
     """
     m = len(columns[0])
-    parts = []
+    jobs = []
     for s in range(0, m, chunk):
         c = min(m, s + chunk) - s
         lo = s
         for k in split_pieces(c, split) if split else [c]:
-            n = size(k)
-            padded = [np.concatenate([np.asarray(col, float)[lo : lo + k], np.zeros(n - k)]) for col in columns]
-            parts.append(run_chunk(*padded, k=k))
+            jobs.append((lo, k))
             lo += k
+
+    def one(job):
+        lo, k = job
+        n = size(k)
+        padded = [np.concatenate([np.asarray(col, float)[lo : lo + k], np.zeros(n - k)]) for col in columns]
+        return run_chunk(*padded, k=k)
+
+    if workers > 1 and len(jobs) > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(min(workers, len(jobs))) as pool:
+            parts = list(pool.map(one, jobs))
+    else:
+        parts = [one(j) for j in jobs]
     return {key: np.concatenate([p[key] for p in parts]) for key in parts[0]}
 
 
-def evaluate_by_timing(run_chunk, run, run_timed, columns, chunk: int, size, split: int = 0) -> dict:
+def evaluate_by_timing(run_chunk, run, run_timed, columns, chunk: int, size, split: int = 0,
+                       workers: int = 1) -> dict:
     """A sweep backend's ``evaluate`` over strategy columns (:data:`dcmjax.sweep.STRATEGIES`):
     cells with step timing (``columns[0]`` > 1.5) go to ``run_timed``, the others to ``run``,
     each by :func:`evaluate_in_chunks` as ``run_chunk(run, with_timing, *padded, k=k)``;
-    ``with_timing`` asks for the ``ss_change`` column. Without timed cells, exactly the plain
+    ``with_timing`` asks for the ``ss_change`` column; ``workers`` as there. Without timed cells, exactly the plain
     call (the paper's strategies' numbers never depend on whether timing joins a sweep).
     Returns the dict of (B,) arrays (zeros where a part has no such key)."""
     timed = np.asarray(columns[0]) > 1.5
     if not timed.any():
-        return evaluate_in_chunks(lambda *a, k: run_chunk(run, False, *a, k=k), columns, chunk, size, split)
+        return evaluate_in_chunks(lambda *a, k: run_chunk(run, False, *a, k=k), columns, chunk, size, split, workers)
     out = {}
     for mask, fn in ((~timed, run), (timed, run_timed)):
         if mask.any():
             part = evaluate_in_chunks(lambda *a, k, fn=fn: run_chunk(fn, True, *a, k=k), [c[mask] for c in columns],
-                                      chunk, size, split)
+                                      chunk, size, split, workers)
             for key, v in part.items():
                 out.setdefault(key, np.zeros(len(mask), v.dtype))[mask] = v
     return out

@@ -29,6 +29,7 @@ freezes (its state stops changing, so nothing non-finite propagates).
 
 from __future__ import annotations
 
+import os
 from typing import NamedTuple
 
 import jax
@@ -295,7 +296,8 @@ class LipSweepBackend:
     Each batch is sharded over ``mesh`` (default: all local devices, see
     :mod:`dcmjax.shard`); pad sizes are rounded up to a multiple of the device count.
     ``split_batches`` (default: on a CPU) cuts each batch into pieces of 64 rollouts
-    (:func:`dcmjax.sim.common.split_pieces`) instead of padding it up to a power of two; ``one_shape``
+    (:func:`dcmjax.sim.common.split_pieces`) instead of padding it up to a power of two, and runs
+    the pieces side by side from threads where the devices leave CPU cores idle; ``one_shape``
     pads every call to ``chunk`` instead (one compilation serves the whole sweep: the GPU plan).
 
     The strategy column ``v`` decodes as stepping = min(v, 1) and step-timing adaptation on
@@ -350,6 +352,9 @@ class LipSweepBackend:
         self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes), mesh,
                                             in_axes=axes)
         self.stance = np.asarray(feet[push_step])
+        # pieces side by side from threads where the devices leave cores idle (one device per
+        # core, as the CLIs set up, already runs a piece on every core)
+        self.workers = max(1, (os.cpu_count() or 1) // self._run.n_devices)
 
     def _one(self, params, strategy, direction, impulse, t_push, timed=False):
         """One cell: ``strategy`` v -> stepping = min(v, 1), timing on where v > 1.5."""
@@ -384,4 +389,5 @@ class LipSweepBackend:
 
         size = lambda k: shard.round_up(self.chunk if self.one_shape else pad_size(k, self.chunk), self._run.n_devices)
         split = 64 if self.split_batches and not self.one_shape else 0
-        return evaluate_by_timing(run_chunk, self._run, self._run_timed, columns, self.chunk, size, split)
+        workers = self.workers if split else 1
+        return evaluate_by_timing(run_chunk, self._run, self._run_timed, columns, self.chunk, size, split, workers)
