@@ -132,20 +132,12 @@ def export_params(theta, robot) -> dict:
 
 def apply_params(base, p: dict):
     """A TscParams with the constrained parameters ``p`` (traced or not) applied. A new
-    ``vel_mix`` also becomes the stepping law's ``step_vel_mix`` where ``base`` has the two
-    tied (equal, the default), so the stepping law keeps judging the tracking's estimate; a
-    robot file's own ``step_vel_mix`` (the G1's 0) stays. ``base`` must be concrete."""
-    from ._validate import concrete
+    ``vel_mix`` is also the stepping law's where ``base`` leaves ``step_vel_mix`` unset (None);
+    a robot file's own ``step_vel_mix`` (the G1's 0) stays."""
     from .gait import FootShape
 
     gen = base.gen._replace(foot=FootShape.rectangle(p["foot_length"], p["foot_width"]), k_xi=p["k_xi"] * jnp.ones(3))
     fields = {k: p[k] for k in ("vel_mix", "step_vel_mix", "k_rot", "d_rot", "sw_frac") if k in p}
-    if "vel_mix" in p and "step_vel_mix" not in p:
-        mix, step_mix = concrete(base.vel_mix), concrete(base.step_vel_mix)
-        if mix is None or step_mix is None:
-            raise ValueError("base: vel_mix and step_vel_mix must be concrete (are they tied?)")
-        if np.array_equal(mix, step_mix):
-            fields["step_vel_mix"] = p["vel_mix"]
     return base._replace(gen=gen, **fields)
 
 

@@ -50,6 +50,12 @@ def parse(argv=None):
                          "0.10 0.06 3.0; --backend lip with another --robot: the robot file's)")
     ap.add_argument("--float32", action="store_true", help="run in float32 (default float64)")
     ap.add_argument("--no-eval", action="store_true", help="skip the small-push footstep evaluation before/after")
+    ap.add_argument("--gradient", choices=["jvp", "smoothed"], default="jvp",
+                    help="mjx-walk: forward mode (exact, of the loss's local smooth piece) or the antithetic estimate "
+                         "of the Gaussian-smoothed loss's gradient (dcmjax.smoothed_grad; sees falls and touchdowns "
+                         "that switch with the parameters)")
+    ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
+    ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")
     add_robot_args(ap)
     return ap.parse_args(argv)

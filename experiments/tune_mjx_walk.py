@@ -94,6 +94,13 @@ def run_validations(a, robot, doc: dict, path: str) -> None:
               f"(x{t['area_ratio']:.3f}); worst {t['worst_change_ns']:+.0f} N s")
 
 
+def gradient_label(a) -> str:
+    if getattr(a, "gradient", "jvp") == "smoothed":
+        return (f"antithetic estimate of the Gaussian-smoothed loss's gradient (dcmjax.smoothed_grad), sigma "
+                f"{a.sigma:g}, {a.samples} pairs ({2 * a.samples + 1} evaluations per step)")
+    return "forward mode (jax.jacfwd), 6 tangents"
+
+
 def main_mjx_walk(a):
     import jax
 
@@ -121,18 +128,23 @@ def main_mjx_walk(a):
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
+        theta0 = TW.from_params(robot)
+        if getattr(a, "gradient", "jvp") == "smoothed":
+            from dcmjax.smoothed_grad import smoothed_value_and_grad
+
+            vg = smoothed_value_and_grad(obj.value, tuple(theta0), obj.dtype, a.sigma, a.samples)
     except ValueError as e:
         sys.exit(f"error: {e}")
     steps = 2 if a.small else a.steps
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
           f"N s x {list(cfg.factors)}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
-          f"steps, lr {a.lr}, {obj.dtype}, gradients by forward mode (jax.jacfwd)")
-    vg = TW.value_and_jacfwd(obj)
-    theta0 = TW.from_params(robot)
+          f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a)}")
+    if getattr(a, "gradient", "jvp") == "jvp":
+        vg = TW.value_and_jacfwd(obj)
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": cfg._asdict(), "pushes": obj.pushes, "boundary_file": boundary_file,
-              "gradient": "forward mode (jax.jacfwd), 6 tangents"}
-    if not a.float32:
+              "gradient": gradient_label(a)}
+    if not a.float32 and config["gradient"].startswith("forward"):  # the check of the jvp it uses
         rng = np.random.default_rng(0)
         direction = {k: float(v) for k, v in zip(theta0, rng.normal(size=len(theta0)))}
         t = time.perf_counter()
@@ -144,7 +156,7 @@ def main_mjx_walk(a):
               f"{chk['per_push_max_rel_err'] if chk['per_push_max_rel_err'] is None else format(chk['per_push_max_rel_err'], '.2e')})")
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
-    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes")}))
+    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient")}))
     resume = None
     if os.path.isfile(ckpt_path):
         ck = json.load(open(ckpt_path))

@@ -98,21 +98,21 @@ def test_packaged_g1_file_finds_the_model_on_the_search_path(monkeypatch):
 @needs_g1
 def test_step_vel_mix_follows_vel_mix_unless_set(tmp_path):
     """The stepping law's DCM mix: the tracking's unless a robot file or the caller sets it
-    (the packaged G1 file sets 0, see its comment)."""
+    (the packaged G1 file sets 0, see its comment); unset, it follows any vel_mix, traced
+    (a tuner's) included."""
     from dcmjax.sim.mjx_walk_tsc import default_params
 
     p = default_params(load_robot("toro"))
-    assert p.step_vel_mix == p.vel_mix == 0.5
-    assert default_params(load_robot("toro"), vel_mix=0.3).step_vel_mix == 0.3
+    assert p.step_vel_mix is None and p.vel_mix == 0.5
     assert default_params(load_robot("toro"), vel_mix=0.3, step_vel_mix=0.1).step_vel_mix == 0.1
     assert default_params(load_robot("unitree_g1", mjcf=G1_XML)).step_vel_mix == 0.0
     own = write(tmp_path, "\n".join(f'{k} = "{v}"' for k, v in SIX.items()) + "\n[controller]\nvel_mix = 0.7\n")
-    assert default_params(load_robot(own)).step_vel_mix == 0.7
-    # tuned parameters (dcmjax.tune_walk.apply_params) keep the tie, and the G1's own setting
+    assert default_params(load_robot(own)).step_vel_mix is None
+    # tuned parameters (dcmjax.tune_walk.apply_params): the G1's own setting stays
     from dcmjax.tune_walk import apply_params
 
     tuned = dict(foot_length=0.08, foot_width=0.03, k_xi=4.0, vel_mix=0.3)
-    assert float(apply_params(default_params(load_robot("toro")), tuned).step_vel_mix) == 0.3
+    assert apply_params(default_params(load_robot("toro")), tuned).step_vel_mix is None
     g1 = apply_params(default_params(load_robot("unitree_g1", mjcf=G1_XML)), tuned)
     assert float(g1.vel_mix) == 0.3 and float(g1.step_vel_mix) == 0.0
 

@@ -93,9 +93,9 @@ class TscParams(NamedTuple):
     kq: float = 5.0  # * posture PD of the leg joints to the keyframe [N m/rad]
     dq: float = 1.0  # * leg joint damping [N m s/rad]
     vel_mix: float = 0.5  # 1: DCM from the root velocity, 0: from the CoM velocity
-    # the mix of the DCM that the stepping law judges (module docstring, 2.); default_params
-    # makes it vel_mix's unless the robot file or the caller sets it
-    step_vel_mix: float = 0.5
+    # the mix of the DCM that the stepping law judges (module docstring, 2.); None: vel_mix's,
+    # whatever vel_mix is (tuned, swept); a robot file or the caller may set it apart
+    step_vel_mix: float | None = None
     ds_time_split: float = 1.0  # 1: DS weight s = t/T_DS, 0: from the CoP position
     pelvis_min: float = 0.6  # fall: root below this height [m] (robot file: fall_root_height)
     tilt_max: float = 0.8  # fall: torso tilt above this [rad] (robot file: fall_tilt)
@@ -127,8 +127,6 @@ def default_params(robot: Robot, t_ss=None, t_ds=None, com_height=None, stepping
     if unknown:
         raise ValueError(f"{unknown[0]}: not a walking-controller parameter")
     gains = {**df["controller"], "pelvis_min": df["fall_root_height"], "tilt_max": df["fall_tilt"], **kw}
-    if "step_vel_mix" not in gains and "vel_mix" in gains:
-        gains["step_vel_mix"] = gains["vel_mix"]  # one estimate for both laws unless told otherwise
     return TscParams(gen, **gains)
 
 
@@ -304,7 +302,8 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         r_ref_old = swing_reference(start_xy, gst.footsteps[jnp.clip(i + 1, 0, n), :2], u_old, 1.0)
         swing_err = jnp.where(in_ss, pts[swing_foot, :2] - r_ref_old, 0.0)
         # the stepping law's DCM: the same estimate with its own velocity mix
-        xi_step = remix_dcm(robot, d, xi, com_vel, params.vel_mix, params.step_vel_mix, s.b)
+        step_mix = params.vel_mix if params.step_vel_mix is None else params.step_vel_mix
+        xi_step = remix_dcm(robot, d, xi, com_vel, params.vel_mix, step_mix, s.b)
         gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err, xi_step))
         u3, u_sw = _swing_progress(params, s, gait, gst, ph, i, u_sw, timed)
         corners = kin.sole_corners(robot, pts, rots)
