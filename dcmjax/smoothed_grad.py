@@ -27,6 +27,14 @@ import jax.numpy as jnp
 import numpy as np
 
 
+def check_settings(sigma, samples) -> None:
+    """ValueError naming ``sigma`` (must be > 0) or ``samples`` (an integer >= 1)."""
+    if not sigma > 0:
+        raise ValueError(f"sigma: must be > 0, got {sigma}")
+    if int(samples) != samples or samples < 1:
+        raise ValueError(f"samples: must be an integer >= 1, got {samples}")
+
+
 def smoothed_value_and_grad(value, names, dtype, sigma: float = 0.15, samples: int = 6, seed: int = 0):
     """``theta -> (loss, grad, aux)`` like :func:`dcmjax.tune.mjx_value_and_jacfwd`, with
     ``grad`` the antithetic estimate of the gradient of the Gaussian-smoothed loss.
@@ -35,10 +43,7 @@ def smoothed_value_and_grad(value, names, dtype, sigma: float = 0.15, samples: i
     theta, in a fixed order; sigma (> 0): the smoothing scale in theta's (unconstrained)
     units; samples (>= 1): antithetic pairs N per estimate. loss and aux are those at theta.
     """
-    if not sigma > 0:
-        raise ValueError(f"sigma: must be > 0, got {sigma}")
-    if int(samples) < 1:
-        raise ValueError(f"samples: must be >= 1, got {samples}")
+    check_settings(sigma, samples)
     names = tuple(names)
     n = int(samples)
 

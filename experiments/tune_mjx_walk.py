@@ -111,6 +111,10 @@ def main_mjx_walk(a):
 
     t0 = time.perf_counter()
     try:
+        if getattr(a, "gradient", "jvp") == "smoothed":  # before the robot is loaded
+            from dcmjax.smoothed_grad import check_settings
+
+            check_settings(a.sigma, a.samples)
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:

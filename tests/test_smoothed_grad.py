@@ -59,3 +59,11 @@ def test_bad_settings_name_the_field():
         smoothed_value_and_grad(value, NAMES, jnp.float64, sigma=0.0)
     with pytest.raises(ValueError, match="samples"):
         smoothed_value_and_grad(value, NAMES, jnp.float64, samples=0)
+
+
+def test_tuner_cli_names_a_bad_smoothing_setting_before_loading_the_robot(tmp_path):
+    from experiments import tune
+
+    for flag, value, name in (("--sigma", "-0.1", "sigma"), ("--samples", "0", "samples")):
+        with pytest.raises(SystemExit, match=name):
+            tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", flag, value, "--out", str(tmp_path)])
