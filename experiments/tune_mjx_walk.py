@@ -95,7 +95,7 @@ def run_validations(a, robot, doc: dict, path: str) -> None:
 
 
 def gradient_label(a) -> str:
-    if getattr(a, "gradient", "jvp") == "smoothed":
+    if a.gradient == "smoothed":
         return (f"antithetic estimate of the Gaussian-smoothed loss's gradient (dcmjax.smoothed_grad), sigma "
                 f"{a.sigma:g}, {a.samples} pairs ({2 * a.samples + 1} evaluations per step)")
     return "forward mode (jax.jacfwd), 6 tangents"
@@ -110,8 +110,9 @@ def main_mjx_walk(a):
     from experiments.robot_args import load
 
     t0 = time.perf_counter()
+    smoothed = a.gradient == "smoothed"
     try:
-        if getattr(a, "gradient", "jvp") == "smoothed":  # before the robot is loaded
+        if smoothed:  # before the robot is loaded
             from dcmjax.smoothed_grad import check_settings
 
             check_settings(a.sigma, a.samples)
@@ -133,22 +134,22 @@ def main_mjx_walk(a):
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
         theta0 = TW.from_params(robot)
-        if getattr(a, "gradient", "jvp") == "smoothed":
+        if smoothed:
             from dcmjax.smoothed_grad import smoothed_value_and_grad
 
             vg = smoothed_value_and_grad(obj.value, tuple(theta0), obj.dtype, a.sigma, a.samples)
+        else:
+            vg = TW.value_and_jacfwd(obj)
     except ValueError as e:
         sys.exit(f"error: {e}")
     steps = 2 if a.small else a.steps
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
           f"N s x {list(cfg.factors)}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
           f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a)}")
-    if getattr(a, "gradient", "jvp") == "jvp":
-        vg = TW.value_and_jacfwd(obj)
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": cfg._asdict(), "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a)}
-    if not a.float32 and config["gradient"].startswith("forward"):  # the check of the jvp it uses
+    if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
         rng = np.random.default_rng(0)
         direction = {k: float(v) for k, v in zip(theta0, rng.normal(size=len(theta0)))}
         t = time.perf_counter()

@@ -121,6 +121,7 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0, wor
     ``run_chunk`` must then be safe to call from threads (a :class:`dcmjax.shard.ShardedBatch`
     compiles each shape once under a lock). Returns the dict of (B,) arrays, in order.
     """
+    columns = [np.asarray(col, float) for col in columns]
     m = len(columns[0])
     jobs = []
     for s in range(0, m, chunk):
@@ -133,7 +134,7 @@ def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0, wor
     def one(job):
         lo, k = job
         n = size(k)
-        padded = [np.concatenate([np.asarray(col, float)[lo : lo + k], np.zeros(n - k)]) for col in columns]
+        padded = [np.concatenate([col[lo : lo + k], np.zeros(n - k)]) for col in columns]
         return run_chunk(*padded, k=k)
 
     if workers > 1 and len(jobs) > 1:

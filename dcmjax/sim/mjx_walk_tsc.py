@@ -301,9 +301,9 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         u_old = u_sw if timed else ph.local_time / s.t_sw
         r_ref_old = swing_reference(start_xy, gst.footsteps[jnp.clip(i + 1, 0, n), :2], u_old, 1.0)
         swing_err = jnp.where(in_ss, pts[swing_foot, :2] - r_ref_old, 0.0)
-        # the stepping law's DCM: the same estimate with its own velocity mix
-        step_mix = params.vel_mix if params.step_vel_mix is None else params.step_vel_mix
-        xi_step = remix_dcm(robot, d, xi, com_vel, params.vel_mix, step_mix, s.b)
+        # the stepping law's DCM: the same estimate with its own velocity mix (unset: the same)
+        xi_step = xi if params.step_vel_mix is None else remix_dcm(robot, d, xi, com_vel, params.vel_mix,
+                                                                   params.step_vel_mix, s.b)
         gst, out = tick(gp, gst, GeneratorInputs(t, xi, swing_err, xi_step))
         u3, u_sw = _swing_progress(params, s, gait, gst, ph, i, u_sw, timed)
         corners = kin.sole_corners(robot, pts, rots)
