@@ -42,6 +42,17 @@ comes from the ticks before the fall (the pre-fall dynamics is smooth in theta),
 loss jumps by (err_cap^2 - e^2) / n_ticks each time the fall moves by one tick: the
 objective is piecewise smooth, like the LIP tuner's (step limits, projections).
 
+**The ladder objective** (``ladder`` set, :func:`ladder_area`) scores what the Fig. 5 sweep
+measures instead: per direction, the pushes ``ladder x boundary`` are a rung ladder, and
+the soft maximum recoverable push J_d = b_d sum_k df_k prod_{i<=k} s_i (df_k the rung
+spacing, s the survival of a rung: 1 if the robot stands ``horizon`` s after the push,
+``fall_credit`` x the fraction of the horizon it stood if it fell) is the sweep's "last
+level below the first failure" with partial credit for falling later. Loss:
+``-log(mean J^2 / mean b^2) + w_worst mean relu(1 - J/b) + w_dev small term``, the
+negative log area ratio plus the shortfall below the measured boundary (the "no direction
+worse" aim). It is piecewise constant in theta (falls move by ticks), so it has a gradient
+only after Gaussian smoothing (:mod:`dcmjax.smoothed_grad`).
+
 **Gradients by forward mode** (``jax.jacfwd``, 7 tangents): cost about (1 + 7 / 3) x the
 primal per step with O(1) memory in the horizon, exact, and available whatever the
 model's solver iterations (MJX's reverse mode needs ``opt.iterations = 1``, which would
@@ -80,6 +91,11 @@ class WalkTuneConfig(NamedTuple):
     err_cap: float = 0.3  # [m] the error a fallen tick counts as
     dev_scale: float = 0.01  # [m]
     w_dev: float = 1.0
+    # () : the DCM-error objective above; ascending factors of the boundary: the ladder
+    # objective (:func:`ladder_area`), which needs the smoothed gradient
+    ladder: tuple = ()
+    fall_credit: float = 0.5  # ladder: a fall at the horizon's end counts as this much survival
+    w_worst: float = 1.0  # ladder: weight of the shortfall below the measured boundary
 
 
 SMALL_CONFIG = WalkTuneConfig(directions=1, factors=(1.0,), small_factor=0.0, push_step=1, horizon=0.3, n_steps=4)
@@ -195,6 +211,9 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     boundary = np.broadcast_to(np.asarray(boundary_ns, float), (cfg.directions,))
     big = [(d, f * j) for f in cfg.factors for d, j in zip(dirs, boundary)]
     small = [(d, cfg.small_factor * j) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
+    if cfg.ladder:
+        check_ladder(cfg.ladder)
+        big = [(d, f * j) for d, j in zip(dirs, boundary) for f in cfg.ladder]  # direction-major
     rows = big + small
     is_small = np.array([False] * len(big) + [True] * len(small))
     t_push = gait.single_support_start(cfg.push_step) + cfg.push_time
@@ -203,6 +222,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     imps = jnp.asarray([r[1] for r in rows], dtype)
     feet_j = jnp.asarray(feet, dtype)
     small_j = jnp.asarray(is_small)
+    boundary_j = jnp.asarray(boundary, dtype)
     cast = lambda x: jnp.asarray(x, dtype)
 
     def one(params, direction, impulse):
@@ -222,13 +242,47 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
                           jnp.log1p(ebar / cfg.err_scale) / max(1, len(big)))
         robust = jnp.sum(jnp.where(small_j, 0.0, terms))
         dev = jnp.sum(jnp.where(small_j, change, 0.0)) / max(1, len(small))
+        extra = {}
+        if cfg.ladder:
+            n_big = len(big)
+            credit = cfg.fall_credit * jnp.clip((t_fall[:n_big] - t_push) / cfg.horizon, 0.0, 1.0)
+            survival = jnp.where(fallen[:n_big], credit, 1.0)
+            j_soft, robust = ladder_area(survival.reshape(cfg.directions, len(cfg.ladder)), boundary_j,
+                                         cfg.ladder, cfg.w_worst)
+            terms = jnp.where(small_j, terms, 0.0)
+            extra = {"survival": survival, "j_soft": j_soft}
         loss = robust + cfg.w_dev * dev / cfg.dev_scale
-        return loss, {"robust": robust, "deviation": dev, "ebar": ebar, "footstep_change": change, "fallen": fallen,
+        return loss, {**extra, "robust": robust, "deviation": dev, "ebar": ebar, "footstep_change": change, "fallen": fallen,
                       "t_fall": t_fall, "terms": terms}
 
     pushes = {"direction_deg": [float(r[0]) for r in rows], "impulse_ns": [float(r[1]) for r in rows],
               "small": is_small.tolist()}
     return WalkObjective(value, robot, base, cfg, pushes, dtype)
+
+
+def check_ladder(ladder) -> None:
+    """ValueError naming ``ladder`` unless it is ascending factors > 0."""
+    f = np.asarray(ladder, float)
+    if f.ndim != 1 or f.size < 1 or not np.all(np.isfinite(f)) or f[0] <= 0 or np.any(np.diff(f) <= 0):
+        raise ValueError(f"ladder: must be ascending factors > 0 of the boundary, got {tuple(ladder)}")
+
+
+def ladder_area(survival, boundary, ladder, w_worst: float = 1.0):
+    """The soft maximum recoverable push per direction and the ladder loss.
+
+    survival: (D, K) in [0, 1], rung k of direction d at ``ladder[k] x boundary[d]``;
+    boundary: (D,) [N s]; ladder: (K,) ascending factors. Returns (J (D,) [N s], loss)
+    with J_d = b_d sum_k (f_k - f_{k-1}) prod_{i<=k} s_{d,i} (f_{-1} = 0): for 0/1
+    survival exactly the last rung below the first failure, as the sweep reports, and
+    loss = -log(mean J^2 / mean b^2) + w_worst mean relu(1 - J / b)."""
+    f = jnp.asarray(ladder, survival.dtype)
+    df = jnp.diff(jnp.concatenate([jnp.zeros(1, f.dtype), f]))
+    alive = jnp.cumprod(survival, axis=1)
+    j = boundary * jnp.sum(df * alive, axis=1)
+    ratio = jnp.mean(j**2) / jnp.mean(boundary**2)
+    tiny = jnp.finfo(survival.dtype).tiny
+    shortfall = jnp.mean(jax.nn.relu(1.0 - j / jnp.maximum(boundary, tiny)))
+    return j, -jnp.log(jnp.maximum(ratio, tiny)) + w_worst * shortfall
 
 
 def value_and_jacfwd(obj: WalkObjective):
@@ -249,6 +303,8 @@ def directional_check(obj: WalkObjective, theta, direction, h: float = 1e-4) -> 
     pushes whose fall outcome and fall tick are the same at both ends (``n_smooth`` of
     ``n_pushes``), ``per_push_max_rel_err`` the worst of them one by one (pushes with a
     derivative above 1e-6)."""
+    if obj.config.ladder:
+        raise ValueError("ladder: the ladder objective is piecewise constant; it has no jvp to check")
     theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items()}
     v = {k: jnp.asarray(direction.get(k, 0.0), obj.dtype) for k in theta}
     terms = lambda th: obj.value(th)[1]["terms"]
@@ -278,7 +334,9 @@ def _entry(obj):
     def entry(step, loss, gnorm, aux, theta, wall):
         return {"step": step, "loss": float(loss), "grad_norm": None if gnorm is None else float(gnorm),
                 "robust": float(aux["robust"]), "deviation_m": float(aux["deviation"]),
-                "fallen": int(np.sum(np.asarray(aux["fallen"]))), **export_params(theta, obj.robot),
+                "fallen": int(np.sum(np.asarray(aux["fallen"]))),
+                **({"area_soft": float(np.pi * np.mean(np.asarray(aux["j_soft"]) ** 2))} if "j_soft" in aux else {}),
+                **export_params(theta, obj.robot),
                 "theta": {k: float(v) for k, v in theta.items()}, "wall_s": wall}
 
     return entry

@@ -54,6 +54,12 @@ def parse(argv=None):
                     help="mjx-walk: forward mode (exact, of the loss's local smooth piece) or the antithetic estimate "
                          "of the Gaussian-smoothed loss's gradient (dcmjax.smoothed_grad; sees falls and touchdowns "
                          "that switch with the parameters)")
+    ap.add_argument("--init-params", default=None, metavar="RESULT_JSON",
+                    help="mjx-walk: start from the params of a tuning result (either backend; the rest at the "
+                         "robot's defaults), e.g. the LIP tuner's optimum")
+    ap.add_argument("--ladder", type=float, nargs="+", default=None, metavar="FACTOR",
+                    help="mjx-walk: the ladder objective over these ascending factors of the boundary per direction "
+                         "(the sweep's own measure, soft; needs --gradient smoothed)")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

@@ -116,6 +116,11 @@ def main_mjx_walk(a):
             from dcmjax.smoothed_grad import check_settings
 
             check_settings(a.sigma, a.samples)
+        if a.ladder is not None:
+            TW.check_ladder(a.ladder)
+            if not smoothed:
+                raise ValueError("ladder: the ladder objective is piecewise constant in the parameters; "
+                                 "use --gradient smoothed")
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -124,16 +129,23 @@ def main_mjx_walk(a):
             cfg = cfg._replace(horizon=a.horizon)
         if a.w_dev is not None:
             cfg = cfg._replace(w_dev=a.w_dev)
+        if a.ladder is not None:
+            cfg = cfg._replace(ladder=tuple(a.ladder))
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
                              f"fig5_polar_sweep --backend mjx --robot {a.robot} first, or pass --boundary)")
         if a.lip_params:  # checked now, not after the tuning: it must fit this robot's sole
             TW.load_params_for(a.lip_params, robot, "lip_params")
+        theta0 = TW.from_params(robot)
+        if a.init_params:
+            try:
+                theta0 = TW.from_params(robot, **TW.load_params_for(a.init_params, robot, "init_params"))
+            except ValueError as e:
+                raise ValueError(f"init_params: {e}" if not str(e).startswith("init_params") else str(e)) from None
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
-        theta0 = TW.from_params(robot)
         if smoothed:
             from dcmjax.smoothed_grad import smoothed_value_and_grad
 
@@ -144,11 +156,11 @@ def main_mjx_walk(a):
         sys.exit(f"error: {e}")
     steps = 2 if a.small else a.steps
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
-          f"N s x {list(cfg.factors)}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
+          f"N s x {list(cfg.ladder or cfg.factors)}{' (ladder)' if cfg.ladder else ''}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
           f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a)}")
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": cfg._asdict(), "pushes": obj.pushes, "boundary_file": boundary_file,
-              "gradient": gradient_label(a)}
+              "gradient": gradient_label(a), "init_params": a.init_params}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
         rng = np.random.default_rng(0)
         direction = {k: float(v) for k, v in zip(theta0, rng.normal(size=len(theta0)))}
@@ -161,7 +173,7 @@ def main_mjx_walk(a):
               f"{chk['per_push_max_rel_err'] if chk['per_push_max_rel_err'] is None else format(chk['per_push_max_rel_err'], '.2e')})")
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
-    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient")}))
+    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params")}))
     resume = None
     if os.path.isfile(ckpt_path):
         ck = json.load(open(ckpt_path))

@@ -113,3 +113,71 @@ def test_lip_tuner_takes_the_robots_setting_and_needs_its_boundary():
         assert 0 < c["foot_length"] < sole[0] and 0 < c["foot_width"] < sole[1]
     with pytest.raises(ValueError, match="foot: must lie strictly inside the real foot 0.18 x 0.06"):
         T.from_params(0.10, 0.07, sole=sole)
+
+
+@given(alive=st.lists(st.booleans(), min_size=1, max_size=6), b=st.floats(1.0, 80.0))
+def test_ladder_area_with_sure_outcomes_is_the_sweeps_first_failure(alive, b):
+    """With 0/1 survival the soft maximum is the last rung below the first failure (what the
+    Fig. 5 sweep reports on that ladder); raising any rung's survival never lowers it."""
+    ladder = tuple(0.5 + 0.15 * k for k in range(len(alive)))
+    s = np.asarray(alive, float)[None]
+    j, loss = TW.ladder_area(jax.numpy.asarray(s), jax.numpy.asarray([b]), ladder)
+    k = int(np.argmin(alive)) if not all(alive) else len(alive)
+    want = b * ladder[k - 1] if k > 0 else 0.0
+    assert float(j[0]) == pytest.approx(want, rel=1e-12, abs=1e-12)
+    assert math.isfinite(float(loss))  # even where every rung fails (J = 0)
+    for i in range(len(alive)):
+        up = s.copy()
+        up[0, i] = min(1.0, up[0, i] + 0.5)
+        assert float(TW.ladder_area(jax.numpy.asarray(up), jax.numpy.asarray([b]), ladder)[0][0]) >= float(j[0]) - 1e-12
+
+
+def test_ladder_loss_is_zero_at_the_boundary_and_counts_the_shortfall():
+    b = jax.numpy.asarray([20.0, 40.0])
+    j, loss = TW.ladder_area(jax.numpy.ones((2, 3)), b, (0.8, 0.9, 1.0))
+    assert np.allclose(j, b) and float(loss) == pytest.approx(0.0, abs=1e-12)
+    # the first direction stops at 0.8 b: the area ratio and the shortfall 0.2 / 2 directions
+    j, loss = TW.ladder_area(jax.numpy.asarray([[1.0, 0.0, 1.0], [1.0, 1.0, 1.0]]), b, (0.8, 0.9, 1.0), w_worst=2.0)
+    ratio = (16.0**2 + 40.0**2) / (20.0**2 + 40.0**2)
+    assert float(loss) == pytest.approx(-math.log(ratio) + 2.0 * 0.1, rel=1e-12)
+
+
+def test_bad_ladder_is_named_before_the_robot_loads(tmp_path):
+    from experiments import tune
+
+    for ladder in (["1.0", "0.9"], ["0", "1"]):
+        with pytest.raises(ValueError, match="^ladder"):
+            TW.check_ladder(tuple(float(x) for x in ladder))
+        with pytest.raises(SystemExit, match="ladder"):
+            tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", *ladder, "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="ladder: .*--gradient smoothed"):
+        tune.main(["--backend", "mjx-walk", "--ladder", "0.9", "1.1", "--out", str(tmp_path)])
+
+
+def test_ladder_objective_reads_survival_from_the_rollouts():
+    """Three rungs of a forward push on the small setting: 15 and 30 N s stand, 300 N s falls
+    and earns partial credit for the time it stood; J and the loss follow ladder_area."""
+    cfg = TW.SMALL_CONFIG._replace(ladder=(0.5, 1.0, 10.0), horizon=0.6)
+    obj = TW.make_objective(load_robot("toro"), [30.0], cfg)
+    assert obj.pushes["impulse_ns"] == [15.0, 30.0, 300.0]
+    loss, aux = jax.jit(obj.value)(TW.from_params(obj.robot))
+    s = np.asarray(aux["survival"])
+    assert s[0] == s[1] == 1.0 and 0.0 <= s[2] < cfg.fall_credit, s
+    assert bool(aux["fallen"][2]) and not bool(aux["fallen"][0])
+    assert float(aux["j_soft"][0]) == pytest.approx(30.0 + 270.0 * s[2], rel=1e-9)
+    want = TW.ladder_area(jax.numpy.asarray(s[None]), jax.numpy.asarray([30.0]), cfg.ladder)[1]
+    assert float(loss) == pytest.approx(float(want), rel=1e-9)
+
+
+def test_init_params_are_checked_before_the_tuner_builds(tmp_path):
+    import json
+
+    from experiments import tune
+
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps({"params": {"foot_length": 1.0, "foot_width": 0.05, "k_xi": 5.0}}))
+    with pytest.raises(SystemExit, match="init_params: the tuned virtual foot 1.000"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--init-params", str(big), "--out", str(tmp_path)])
+    r = load_robot("toro")
+    p = TW.export_params(TW.from_params(r, **{"foot_length": 0.12, "foot_width": 0.07, "k_xi": 14.0}), r)
+    assert p["foot_length"] == pytest.approx(0.12) and p["k_xi"] == pytest.approx(14.0) and p["vel_mix"] == pytest.approx(0.5)
