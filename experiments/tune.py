@@ -29,6 +29,9 @@ def parse(argv=None):
     ap.add_argument("--boundary", default=None,
                     help="mjx-walk: results.json of the robot's walking Fig. 5 sweep (its measured boundary); lip with "
                          "another --robot: its LIP sweep's results.json")
+    ap.add_argument("--validate-refine", choices=["bisect", "dense", "full"], default=None,
+                    help="mjx-walk: the validation sweeps' refinement (default: the sweep's own; full: every 1 N s level, the strict first "
+                         "failure; for robots whose recovery is not monotone in the impulse)")
     ap.add_argument("--validate-directions", type=int, default=24,
                     help="mjx-walk: directions of the before/after MJX sweep (0: skip)")
     ap.add_argument("--heldout", nargs=3, type=float, default=(0.7, 0.2, 0.25), metavar=("T_SS", "T_DS", "PUSH_TIME"),

@@ -35,6 +35,8 @@ def validation_sweep(a, params_file: str | None, out: str, directions: int, sett
             "--out", out, "--no-progress", *setting] + (["--mjcf", a.mjcf] if a.mjcf else [])
     if params_file:
         argv += ["--params", params_file]
+    if a.validate_refine:
+        argv += ["--refine", a.validate_refine]
     doc = fig5_polar_sweep.main(argv)
     return {"directions_deg": doc["directions_deg"], "ankle+step": doc["max_push_ns"]["ankle+step"]}
 
@@ -68,7 +70,7 @@ def run_validations(a, robot, doc: dict, path: str) -> None:
 
     before = validation_sweep(a, None, sub("sweep_before"), n)
     after = validation_sweep(a, path, sub("sweep_after"), n)
-    doc["validation"] = v = compare(before, after)
+    doc["validation"] = v = compare(before, after, refine=a.validate_refine)
     save()
     print(f"validation ({n} directions): area {v['area_before']:.0f} -> {v['area_after']:.0f} "
           f"(x{v['area_ratio']:.3f}); worst direction {v['worst_change_ns']:+.0f} N s")
