@@ -20,10 +20,12 @@ import numpy as np
 
 
 def default_boundary(robot_name: str) -> str:
-    """The committed walking Fig. 5 results of a robot (its measured boundary)."""
+    """The committed strict walking Fig. 5 reading of a robot (``--refine full``: the last
+    1 N s level below the first failure), its measured boundary; committed for toro and the
+    G1 (docs/fig5_mjx_walk_<robot>_full; toro's repeated exactly on 2026-12-17). Other robots pass
+    ``--boundary``."""
     docs = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs")
-    name = "fig5_mjx_walk_results.json" if robot_name == "toro" else f"fig5_mjx_walk_{robot_name}_results.json"
-    return os.path.join(docs, name)
+    return os.path.join(docs, f"fig5_mjx_walk_{robot_name}_full", "results.json")
 
 
 def validation_sweep(a, params_file: str | None, out: str, directions: int, setting=()) -> dict:
