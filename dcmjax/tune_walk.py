@@ -209,11 +209,12 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     dtype = d0.qpos.dtype
     dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
     boundary = np.broadcast_to(np.asarray(boundary_ns, float), (cfg.directions,))
-    big = [(d, f * j) for f in cfg.factors for d, j in zip(dirs, boundary)]
-    small = [(d, cfg.small_factor * j) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
     if cfg.ladder:
         check_ladder(cfg.ladder)
         big = [(d, f * j) for d, j in zip(dirs, boundary) for f in cfg.ladder]  # direction-major
+    else:
+        big = [(d, f * j) for f in cfg.factors for d, j in zip(dirs, boundary)]
+    small = [(d, cfg.small_factor * j) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
     rows = big + small
     is_small = np.array([False] * len(big) + [True] * len(small))
     t_push = gait.single_support_start(cfg.push_step) + cfg.push_time
@@ -238,19 +239,20 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
         params = apply_params(base, to_params(theta, robot))
         ebar, change, fallen, t_fall = jax.vmap(one, in_axes=(None, 0, 0))(params, dirs_rad, imps)
         # each push's share of the loss (their sum is the loss; the gradient check reads them)
-        terms = jnp.where(small_j, cfg.w_dev * change / cfg.dev_scale / max(1, len(small)),
-                          jnp.log1p(ebar / cfg.err_scale) / max(1, len(big)))
-        robust = jnp.sum(jnp.where(small_j, 0.0, terms))
+        small_terms = cfg.w_dev * change / cfg.dev_scale / max(1, len(small))
         dev = jnp.sum(jnp.where(small_j, change, 0.0)) / max(1, len(small))
         extra = {}
-        if cfg.ladder:
+        if cfg.ladder:  # the boundary pushes' share is not per push: their terms are 0
             n_big = len(big)
             credit = cfg.fall_credit * jnp.clip((t_fall[:n_big] - t_push) / cfg.horizon, 0.0, 1.0)
             survival = jnp.where(fallen[:n_big], credit, 1.0)
             j_soft, robust = ladder_area(survival.reshape(cfg.directions, len(cfg.ladder)), boundary_j,
                                          cfg.ladder, cfg.w_worst)
-            terms = jnp.where(small_j, terms, 0.0)
+            terms = jnp.where(small_j, small_terms, 0.0)
             extra = {"survival": survival, "j_soft": j_soft}
+        else:
+            terms = jnp.where(small_j, small_terms, jnp.log1p(ebar / cfg.err_scale) / max(1, len(big)))
+            robust = jnp.sum(jnp.where(small_j, 0.0, terms))
         loss = robust + cfg.w_dev * dev / cfg.dev_scale
         return loss, {**extra, "robust": robust, "deviation": dev, "ebar": ebar, "footstep_change": change, "fallen": fallen,
                       "t_fall": t_fall, "terms": terms}

@@ -143,10 +143,11 @@ def main_mjx_walk(a):
             TW.load_params_for(a.lip_params, robot, "lip_params")
         theta0 = TW.from_params(robot)
         if a.init_params:
+            init = TW.load_params_for(a.init_params, robot, "init_params")  # names the option itself
             try:
-                theta0 = TW.from_params(robot, **TW.load_params_for(a.init_params, robot, "init_params"))
+                theta0 = TW.from_params(robot, **init)
             except ValueError as e:
-                raise ValueError(f"init_params: {e}" if not str(e).startswith("init_params") else str(e)) from None
+                raise ValueError(f"init_params: {e}") from None
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
