@@ -45,7 +45,7 @@ from ._validate import check_finite, check_nonnegative, check_shape, checked_jit
 from .control import tracking_vrp
 from .dcm import SINGLE, boundaries_from_footsteps, dcm_from_boundaries, phase_at, walking_step
 from .gait import FootShape, Gait
-from .push import StepLimits, adjustment_from_error, ankle_terms, limit_footstep
+from .push import StepLimits, adjustment_from_error, ankle_terms, limit_footstep, plan_shift_gain
 from .stumble import stumble_offset
 from .timing import TimingLimits, phase_at_timed
 from .timing_rule import retime_and_adjust
@@ -63,6 +63,10 @@ class GeneratorParams(NamedTuple):
     timing: 1.0 enables step-timing adaptation (needs a state from
         ``init_state(footsteps, timing=True)``), 0.0 (default) keeps the planned durations.
     timing_limits: bounds on a re-timed single support (:class:`dcmjax.TimingLimits`).
+    replan: in [0, 1]; the share of each footstep adjustment that also moves every later
+        footstep of the plan (0, the paper: the rest of the plan stays where it was, so the
+        walk steps back onto it; 1: the walk goes on from where the robot stepped, keeping
+        the planned step lengths). Not beyond the paper's timing: a timed state ignores it.
     """
 
     gait: Gait = Gait()
@@ -73,6 +77,7 @@ class GeneratorParams(NamedTuple):
     stumble: float = 1.0
     timing: float = 0.0
     timing_limits: TimingLimits = TimingLimits()
+    replan: float = 0.0
 
 
 class GeneratorState(NamedTuple):
@@ -191,12 +196,16 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
     else:
         ref = dcm_from_boundaries(boundaries_from_footsteps(feet_ref, gait, i), gait, ph)
         terms = ankle_terms(feet_ref, gait, ph)
+        # d xi / d p_index, with the share `replan` of the later footsteps moving along
+        terms = terms._replace(f_step=terms.f_step + params.replan * (plan_shift_gain(terms, n) - terms.f_step))
         adj = adjustment_from_error(terms, params.foot, xi_step[:2] - ref.xi[:2])
         idx = jnp.clip(adj.index, 0, n)
         active = (adj.index >= 0) & (params.stepping > 0)
         target = limit_footstep(feet[idx, :2] + params.stepping * adj.dp, feet[jnp.clip(terms.stance, 0, n)],
                                 params.limits, feet[idx, :2])
         dp = jnp.where(active, target - feet[idx, :2], 0.0)
+        later = (jnp.arange(n + 1) > idx)[:, None]
+        feet = feet.at[:, :2].add(jnp.where(later, params.replan * dp, 0.0))
         ss_change, ss_duration = None, jnp.asarray(gait.t_ss, feet.dtype)
     feet = feet.at[idx, :2].add(dp)
 
@@ -228,6 +237,9 @@ def validate_params(params: GeneratorParams) -> None:
     check_nonnegative("params.stepping", params.stepping)
     check_nonnegative("params.stumble", params.stumble)
     check_nonnegative("params.timing", params.timing)
+    check_nonnegative("params.replan", params.replan)
+    if not isinstance(params.replan, jax.core.Tracer) and np.any(np.asarray(params.replan) > 1):
+        raise ValueError(f"params.replan: must lie in [0, 1], got {params.replan}")
     if not isinstance(params.timing_limits, TimingLimits):
         raise ValueError(f"params.timing_limits: expected a dcmjax.TimingLimits, got {type(params.timing_limits).__name__}")
     params.timing_limits.validate()

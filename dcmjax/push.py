@@ -105,6 +105,16 @@ def ankle_terms(footsteps, gait: Gait, ph: Phase) -> AnkleTerms:
     return assemble_terms(ph.kind, i, n, yaw, c_ss_start, c_ss, a, c_ds_next, f_ss, f_ds, g)
 
 
+def plan_shift_gain(terms: AnkleTerms, n):
+    """d xi(t) / d s for a common shift s of the footsteps p_index .. p_n (the adjusted
+    footstep with the rest of the plan), scalar. Moving every footstep moves the DCM
+    plan by as much (the VRP waypoints are the footsteps plus a constant), so it is 1 minus
+    the share of the footsteps before p_index, whose sensitivities are the ankle set's
+    scales c_cur (d xi / d p_cur) and c_next (d xi / d p_next, double support); where
+    p_index is the last footstep, f_step itself. 1 where inactive, as f_step."""
+    return jnp.where((terms.index >= n) | (terms.index < 0), terms.f_step, 1.0 - terms.c_cur - terms.c_next)
+
+
 def assemble_terms(kind, i, n, yaw, c_start, c_ss, a_ds, c_ds_next, f_ss, f_ds, like) -> AnkleTerms:
     """The :class:`AnkleTerms` of the phase ``kind`` of step ``i`` (of ``n``) from its
     per-phase pieces: current-foot scale in start / SS / DS, next-foot scale in DS,

@@ -73,6 +73,9 @@ def build_parser(doc=__doc__):
                     help="[m] (default: the robot's, 10 x 6 cm on toro); must fit inside the robot's sole")
     ap.add_argument("--k-xi", type=float, default=None, help="DCM gain K_xi [1/s] (default: the robot's, 3)")
     ap.add_argument("--params", default=None, help="JSON of tuned parameters (from experiments.tune)")
+    ap.add_argument("--replan", type=float, default=None,
+                    help="share in [0, 1] of each footstep adjustment that also moves the later footsteps "
+                         "(GeneratorParams.replan; default 0, the paper: the rest of the plan stays put)")
     ap.add_argument("--stumble", type=int, choices=(0, 1), default=None,
                     help="stumble recovery, eqs. (27)/(28), during the sweep: 1 on, 0 off (default: the "
                          "backend's, on for the LIP as in the paper's generator, off for the walking MJX "
@@ -106,6 +109,8 @@ def lip_params_from_args(a):
     gen = gen._replace(timing_limits=timing_limits_from_args(a))
     if a.stumble is not None:
         gen = gen._replace(stumble=float(a.stumble))
+    if a.replan is not None:
+        gen = gen._replace(replan=float(a.replan))
     return LipParams(gen=gen, mass=a.mass, real_foot=d.FootShape.rectangle(*a.sole),
                      leg_reach=0.6 * a.com_height / 0.9)
 
@@ -158,6 +163,12 @@ def backend_class(a):
 
 def make_backend(a, robot, push_times=None):
     """The sweep backend of the options ``a`` (ValueError naming the field)."""
+    if getattr(a, "replan", None) is not None:
+        if not 0.0 <= a.replan <= 1.0:
+            raise ValueError(f"replan: must lie in [0, 1], got {a.replan}")
+        if TIMING in a.strategies or (a.backend == "mjx" and a.mjx_standing):
+            raise ValueError("replan: only with the paper's strategies on a walking robot (the timed "
+                             "generator and the standing robot do not re-plan)")
     if a.backend == "lip":
         from dcmjax.sim import LipSweepBackend
 
@@ -176,6 +187,8 @@ def make_backend(a, robot, push_times=None):
         from dcmjax.tune_walk import apply_params, load_params_for
 
         backend.params = apply_params(backend.params, load_params_for(a.params, backend.h))
+    if a.replan is not None:
+        backend.params = backend.params._replace(gen=backend.params.gen._replace(replan=float(a.replan)))
     return backend
 
 
@@ -214,6 +227,8 @@ def main(argv=None):
              if k not in ("out", "no_progress", "chunk", "coarse_group", "pad_batches", "robot", "mjcf", "refine",
                           "one_shape")}
     extra = {k: list(v) if isinstance(v, tuple) else v for k, v in extra.items()}
+    if a.replan is None:  # unset: the fingerprint of the sweeps made before the option existed
+        extra.pop("replan")
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0

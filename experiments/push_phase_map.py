@@ -85,6 +85,8 @@ def main(argv=None):
                           "one_shape", "push_time", "push_times", "phases", "push_times_list")}
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     extra["push_times_s"] = times
+    if a.replan is None:  # unset: the fingerprint of the maps made before the option existed
+        extra.pop("replan")
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
     res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra}, push_times=times)

@@ -25,7 +25,7 @@ the push for one that stands):
 
 Writes ``DIR/limits.json`` (the settings, one record per rollout and a count of each cause
 over the failing pushes) and ``DIR/limits.csv``, and prints the table. It reads the sweep's
-``config`` (gait, push setting, K_xi, tuned ``params``; the virtual foot is the robot's or the tuned one) so that the rollouts
+``config`` (gait, push setting, K_xi, ``replan``, tuned ``params``; the virtual foot is the robot's or the tuned one) so that the rollouts
 are the sweep's own; ``agrees`` says whether each outcome matches it.
 """
 
@@ -169,7 +169,8 @@ def main(argv=None):
         from dcmjax.tune_walk import apply_params, load_params_for
 
         params = apply_params(params, load_params_for(cfg["params"], h, field="boundary's params"))
-    params = params._replace(gen=params.gen._replace(stepping=1.0 if a.strategy == "ankle+step" else 0.0))
+    gen = params.gen._replace(stepping=1.0 if a.strategy == "ankle+step" else 0.0)
+    params = params._replace(gen=gen if cfg.get("replan") is None else gen._replace(replan=float(cfg["replan"])))
     gait = params.gen.gait
     dt = float(h.mj.opt.timestep)
     push_step, settle = int(cfg["push_step"]), float(cfg["settle"])
