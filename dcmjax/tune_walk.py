@@ -96,6 +96,7 @@ class WalkTuneConfig(NamedTuple):
     ladder: tuple = ()
     fall_credit: float = 0.5  # ladder: a fall at the horizon's end counts as this much survival
     w_worst: float = 1.0  # ladder: weight of the shortfall below the measured boundary
+    replan: float = 0.0  # the walk's GeneratorParams.replan (0: the paper's; not tuned)
 
 
 SMALL_CONFIG = WalkTuneConfig(directions=1, factors=(1.0,), small_factor=0.0, push_step=1, horizon=0.3, n_steps=4)
@@ -147,12 +148,15 @@ def export_params(theta, robot) -> dict:
 
 
 def apply_params(base, p: dict):
-    """A TscParams with the constrained parameters ``p`` (traced or not) applied. A new
+    """A TscParams with the constrained parameters ``p`` (traced or not) applied (and the
+    walk's ``replan`` where ``p`` carries it). A new
     ``vel_mix`` is also the stepping law's where ``base`` leaves ``step_vel_mix`` unset (None);
     a robot file's own ``step_vel_mix`` (the G1's 0) stays."""
     from .gait import FootShape
 
     gen = base.gen._replace(foot=FootShape.rectangle(p["foot_length"], p["foot_width"]), k_xi=p["k_xi"] * jnp.ones(3))
+    if "replan" in p:  # tuned on a re-planning walk (``WalkTuneConfig.replan``)
+        gen = gen._replace(replan=p["replan"])
     fields = {k: p[k] for k in ("vel_mix", "step_vel_mix", "k_rot", "d_rot", "sw_frac") if k in p}
     return base._replace(gen=gen, **fields)
 
@@ -204,6 +208,8 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     robot = load_robot(robot)
     d0, feet, p0 = W.walk_setup(robot, cfg.n_steps)
     base = p0 if base is None else base
+    if cfg.replan:
+        base = base._replace(gen=base.gen._replace(replan=cfg.replan))
     gait = base.gen.gait
     check_push_setting(feet, cfg.push_step, cfg.push_time, float(gait.t_ss), cfg.push_duration, cfg.horizon)
     dtype = d0.qpos.dtype

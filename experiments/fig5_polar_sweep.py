@@ -106,6 +106,8 @@ def lip_params_from_args(a):
         tuned = json.load(open(a.params))["params"]
         gen = gen._replace(foot=d.FootShape.rectangle(tuned["foot_length"], tuned["foot_width"]),
                            k_xi=jnp.asarray(tuned["k_xi"]) * jnp.ones(3))
+        if "replan" in tuned:  # tuned on a re-planning walk
+            gen = gen._replace(replan=float(tuned["replan"]))
     gen = gen._replace(timing_limits=timing_limits_from_args(a))
     if a.stumble is not None:
         gen = gen._replace(stumble=float(a.stumble))

@@ -63,6 +63,9 @@ def parse(argv=None):
     ap.add_argument("--ladder", type=float, nargs="+", default=None, metavar="FACTOR",
                     help="mjx-walk: the ladder objective over these ascending factors of the boundary per direction "
                          "(the sweep's own measure, soft; needs --gradient smoothed)")
+    ap.add_argument("--replan", type=float, default=None,
+                    help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
+                         "in [0, 1]); the tuned params carry it and every validation sweep runs with it")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

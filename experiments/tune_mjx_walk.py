@@ -39,6 +39,8 @@ def validation_sweep(a, params_file: str | None, out: str, directions: int, sett
         argv += ["--params", params_file]
     if a.validate_refine:
         argv += ["--refine", a.validate_refine]
+    if a.replan is not None:  # before and after on the same walk: the sweep measures the tuning alone
+        argv += ["--replan", str(a.replan)]
     doc = fig5_polar_sweep.main(argv)
     return {"directions_deg": doc["directions_deg"], "ankle+step": doc["max_push_ns"]["ankle+step"]}
 
@@ -133,6 +135,10 @@ def main_mjx_walk(a):
             cfg = cfg._replace(horizon=a.horizon)
         if a.w_dev is not None:
             cfg = cfg._replace(w_dev=a.w_dev)
+        if a.replan is not None:
+            if not 0.0 <= a.replan <= 1.0:
+                raise ValueError(f"replan: must lie in [0, 1], got {a.replan}")
+            cfg = cfg._replace(replan=float(a.replan))
         if a.ladder is not None:
             cfg = cfg._replace(ladder=tuple(a.ladder))
         boundary_file = a.boundary or default_boundary(robot.name)
@@ -163,8 +169,11 @@ def main_mjx_walk(a):
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
           f"N s x {list(cfg.ladder or cfg.factors)}{' (ladder)' if cfg.ladder else ''}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
           f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a)}")
+    objective = cfg._asdict()
+    if not cfg.replan:  # the paper's walk: the key of the runs made before the option existed
+        objective.pop("replan")
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
-              "objective": cfg._asdict(), "pushes": obj.pushes, "boundary_file": boundary_file,
+              "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a), "init_params": a.init_params}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
         rng = np.random.default_rng(0)
@@ -199,9 +208,10 @@ def main_mjx_walk(a):
                          checkpoint=checkpoint, resume=resume)
     config["tune_wall_s"] = time.perf_counter() - t_tune
     config["resumed_after_step"] = None if resume is None else len(resume["log"])
-    params = TW.export_params(theta, robot)
+    walk = {"replan": cfg.replan} if cfg.replan else {}  # the walk the parameters were tuned on
+    params = {**TW.export_params(theta, robot), **walk}
     path = os.path.join(a.out, "result.json")
-    doc = {"params": params, "params_before": TW.export_params(theta0, robot), "log": log, "config": config}
+    doc = {"params": params, "params_before": {**TW.export_params(theta0, robot), **walk}, "log": log, "config": config}
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "

@@ -181,3 +181,19 @@ def test_init_params_are_checked_before_the_tuner_builds(tmp_path):
     r = load_robot("toro")
     p = TW.export_params(TW.from_params(r, **{"foot_length": 0.12, "foot_width": 0.07, "k_xi": 14.0}), r)
     assert p["foot_length"] == pytest.approx(0.12) and p["k_xi"] == pytest.approx(14.0) and p["vel_mix"] == pytest.approx(0.5)
+
+
+def test_replan_reaches_the_tuners_walk_and_its_result(tmp_path):
+    """--replan sets the walk the tuner's rollouts run (not a tuned leaf); the result's params
+    carry it, and apply_params (what fig5_polar_sweep --params uses) puts it back."""
+    from experiments import tune
+
+    r = load_robot("toro")
+    obj = TW.make_objective(r, [30.0], TW.SMALL_CONFIG._replace(replan=1.0))
+    assert float(obj.base.gen.replan) == 1.0
+    assert float(TW.make_objective(r, [30.0], TW.SMALL_CONFIG).base.gen.replan) == 0.0  # the paper's walk
+    p = {**TW.export_params(TW.from_params(r), r), "replan": 0.5}
+    assert float(TW.apply_params(obj.base, p).gen.replan) == 0.5
+    assert "replan" not in TW.export_params(TW.from_params(r), r)
+    with pytest.raises(SystemExit, match=r"replan: must lie in \[0, 1\]"):
+        tune.main(["--backend", "mjx-walk", "--replan", "1.5", "--out", str(tmp_path)])
