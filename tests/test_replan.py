@@ -47,7 +47,7 @@ def test_shift_gain_is_the_plans_response_to_moving_the_rest_of_it(n_steps, seed
 def test_tick_with_replan_equals_replanning_the_moved_walk(n_steps, seed, frac, replan, err):
     gait = d.Gait()
     params = d.GeneratorParams(gait=gait, foot=d.FootShape.rectangle(0.10, 0.06), replan=replan,
-                               limits=d.StepLimits(1.0, 1.0, 0.0, 0.2))  # wide: no clipping here
+                               limits=d.StepLimits(1.0, 1.0, 0.0, 0.2))  # wide: clips only a crossing step
     feet = jnp.asarray(d.straight_walk(n_steps))
     n = len(feet) - 1
     t = float(gait.t_start) + frac * (n - 1) * float(gait.t_step) * (1 - 1e-9)
@@ -67,6 +67,9 @@ def test_tick_with_replan_equals_replanning_the_moved_walk(n_steps, seed, frac, 
     ref2 = d.dcm_at(d.plan_dcm(st_.footsteps, gait), gait, t)
     np.testing.assert_allclose(out.xi_ref, ref2.xi, atol=1e-12)
     # ... and what is left of the error lies in the ankle set, on its edge where a step was needed
+    # (unless the limits clipped the step: a lateral step never crosses the stance foot)
+    if not np.allclose(dp, np.asarray(out.dp_unlimited), atol=1e-15):
+        return
     poly = d.ankle_set(d.plan_dcm(st_.footsteps, gait), gait, params.foot, t)
     sd = float(polygon.signed_distance(poly, (xi - out.xi_ref)[:2]))
     assert sd < 1e-9
