@@ -225,6 +225,12 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
     return new_state, out
 
 
+def check_replan(name: str, value) -> None:
+    """ValueError naming ``name`` unless the (concrete) ``replan`` share lies in [0, 1]."""
+    if not isinstance(value, jax.core.Tracer) and not np.all((np.asarray(value) >= 0) & (np.asarray(value) <= 1)):
+        raise ValueError(f"{name}: must lie in [0, 1], got {value}")
+
+
 def validate_params(params: GeneratorParams) -> None:
     if not isinstance(params, GeneratorParams):
         raise ValueError(f"params: expected GeneratorParams, got {type(params).__name__}")
@@ -237,9 +243,7 @@ def validate_params(params: GeneratorParams) -> None:
     check_nonnegative("params.stepping", params.stepping)
     check_nonnegative("params.stumble", params.stumble)
     check_nonnegative("params.timing", params.timing)
-    check_nonnegative("params.replan", params.replan)
-    if not isinstance(params.replan, jax.core.Tracer) and np.any(np.asarray(params.replan) > 1):
-        raise ValueError(f"params.replan: must lie in [0, 1], got {params.replan}")
+    check_replan("params.replan", params.replan)
     if not isinstance(params.timing_limits, TimingLimits):
         raise ValueError(f"params.timing_limits: expected a dcmjax.TimingLimits, got {type(params.timing_limits).__name__}")
     params.timing_limits.validate()

@@ -283,6 +283,13 @@ class StepLimits(NamedTuple):
         return self
 
 
+def lateral_range(limits: StepLimits):
+    """``(lo, hi)`` [m]: the lateral distance an adjusted footstep keeps from the stance
+    foot, at least ``min_width`` (and ``nominal_width - max_dy``), at most ``nominal_width + max_dy``."""
+    lo = jnp.maximum(limits.min_width, limits.nominal_width - limits.max_dy)
+    return lo, jnp.maximum(limits.nominal_width + limits.max_dy, lo)
+
+
 def limit_footstep(footstep_xy, stance, limits: StepLimits, side_reference_xy=None):
     """Clip an adjusted footstep (2,) to the kinematic limits around ``stance`` (3,).
 
@@ -296,8 +303,7 @@ def limit_footstep(footstep_xy, stance, limits: StepLimits, side_reference_xy=No
     rel = rot.T @ (footstep_xy - stance[:2])
     ref = footstep_xy if side_reference_xy is None else side_reference_xy
     side = jnp.where((rot.T @ (ref - stance[:2]))[1] >= 0, 1.0, -1.0)
-    lat_lo = jnp.maximum(limits.min_width, limits.nominal_width - limits.max_dy)
-    lat_hi = jnp.maximum(limits.nominal_width + limits.max_dy, lat_lo)
+    lat_lo, lat_hi = lateral_range(limits)
     x = jnp.clip(rel[0], -limits.max_dx, limits.max_dx)
     y = side * jnp.clip(side * rel[1], lat_lo, lat_hi)
     return stance[:2] + rot @ jnp.stack([x, y])

@@ -166,8 +166,9 @@ def backend_class(a):
 def make_backend(a, robot, push_times=None):
     """The sweep backend of the options ``a`` (ValueError naming the field)."""
     if getattr(a, "replan", None) is not None:
-        if not 0.0 <= a.replan <= 1.0:
-            raise ValueError(f"replan: must lie in [0, 1], got {a.replan}")
+        from dcmjax.generator import check_replan
+
+        check_replan("replan", a.replan)
         if TIMING in a.strategies or (a.backend == "mjx" and a.mjx_standing):
             raise ValueError("replan: only with the paper's strategies on a walking robot (the timed "
                              "generator and the standing robot do not re-plan)")

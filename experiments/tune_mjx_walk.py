@@ -136,8 +136,9 @@ def main_mjx_walk(a):
         if a.w_dev is not None:
             cfg = cfg._replace(w_dev=a.w_dev)
         if a.replan is not None:
-            if not 0.0 <= a.replan <= 1.0:
-                raise ValueError(f"replan: must lie in [0, 1], got {a.replan}")
+            from dcmjax.generator import check_replan
+
+            check_replan("replan", a.replan)
             cfg = cfg._replace(replan=float(a.replan))
         if a.ladder is not None:
             cfg = cfg._replace(ladder=tuple(a.ladder))

@@ -51,13 +51,14 @@ def step_limits_hit(step_xy, stance, limits, side_reference_xy) -> list:
     max_dy, min_width, nominal_width) [m]; ``side_reference_xy`` (2,): the planned
     footstep, whose side of the stance foot the step keeps. ``x``: the step length, ``y``:
     the largest lateral step, ``width``: the smallest lateral distance."""
-    max_dx, max_dy, min_width, nominal = (float(v) for v in limits)
+    from dcmjax.push import StepLimits, lateral_range
+
+    max_dx = float(limits[0])
+    lat_lo, lat_hi = (float(v) for v in lateral_range(StepLimits(*(float(v) for v in limits))))
     c, s = np.cos(stance[2]), np.sin(stance[2])
     to_stance = lambda p: (np.asarray(p, float) - np.asarray(stance[:2], float)) @ np.array([[c, -s], [s, c]])
     side = 1.0 if to_stance(side_reference_xy)[1] >= 0 else -1.0
     dx, lateral = to_stance(step_xy) * np.array([1.0, side])
-    lat_lo = max(min_width, nominal - max_dy)
-    lat_hi = max(nominal + max_dy, lat_lo)
     hit = []
     if abs(dx) >= max_dx - STEP_TOL:
         hit.append("x")
