@@ -45,7 +45,7 @@ from ._validate import check_finite, check_nonnegative, check_shape, checked_jit
 from .control import tracking_vrp
 from .dcm import SINGLE, boundaries_from_footsteps, dcm_from_boundaries, phase_at, walking_step
 from .gait import FootShape, Gait
-from .push import StepLimits, adjustment_from_error, ankle_terms, limit_footstep, plan_shift_gain
+from .push import StepLimits, adjustment_from_error, ankle_terms, check_replan, limit_footstep, replanned_terms
 from .stumble import stumble_offset
 from .timing import TimingLimits, phase_at_timed
 from .timing_rule import retime_and_adjust
@@ -66,7 +66,8 @@ class GeneratorParams(NamedTuple):
     replan: in [0, 1]; the share of each footstep adjustment that also moves every later
         footstep of the plan (0, the paper: the rest of the plan stays where it was, so the
         walk steps back onto it; 1: the walk goes on from where the robot stepped, keeping
-        the planned step lengths). Not beyond the paper's timing: a timed state ignores it.
+        the planned step lengths). With step timing (a timed state) the re-timing rule and
+        the step both use the gain of that joint move (:func:`dcmjax.timing_rule.retime_and_adjust`).
     """
 
     gait: Gait = Gait()
@@ -188,25 +189,24 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
         on = (params.timing > 0) & (params.stepping > 0)
         res, ref, terms, adj = retime_and_adjust(feet_ref, feet, gait, params.foot, params.limits,
                                                  params.timing_limits, t_ss_steps, ph, xi_step[:2], on,
-                                                 params.stepping)
+                                                 params.stepping, params.replan)
         active, dp, idx = res.index >= 0, res.dp, jnp.clip(res.index, 0, n)
         # only a re-timing writes (the stored change is kept bit for bit otherwise)
         ss_change = jnp.where((jnp.arange(n + 1) == i) & res.retiming.changed, res.t_ss - gait.t_ss, state.ss_change)
         ss_duration = res.t_ss
     else:
         ref = dcm_from_boundaries(boundaries_from_footsteps(feet_ref, gait, i), gait, ph)
-        terms = ankle_terms(feet_ref, gait, ph)
         # d xi / d p_index, with the share `replan` of the later footsteps moving along
-        terms = terms._replace(f_step=terms.f_step + params.replan * (plan_shift_gain(terms, n) - terms.f_step))
+        terms = replanned_terms(ankle_terms(feet_ref, gait, ph), n, params.replan)
         adj = adjustment_from_error(terms, params.foot, xi_step[:2] - ref.xi[:2])
         idx = jnp.clip(adj.index, 0, n)
         active = (adj.index >= 0) & (params.stepping > 0)
         target = limit_footstep(feet[idx, :2] + params.stepping * adj.dp, feet[jnp.clip(terms.stance, 0, n)],
                                 params.limits, feet[idx, :2])
         dp = jnp.where(active, target - feet[idx, :2], 0.0)
-        later = (jnp.arange(n + 1) > idx)[:, None]
-        feet = feet.at[:, :2].add(jnp.where(later, params.replan * dp, 0.0))
         ss_change, ss_duration = None, jnp.asarray(gait.t_ss, feet.dtype)
+    later = (jnp.arange(n + 1) > idx)[:, None]
+    feet = feet.at[:, :2].add(jnp.where(later, params.replan * dp, 0.0))
     feet = feet.at[idx, :2].add(dp)
 
     # 4. reference after the adjustment (linear in the footstep), 5. tracking law (10)
@@ -223,12 +223,6 @@ def tick(params: GeneratorParams, state: GeneratorState, inputs: GeneratorInputs
         ss_duration,
     )
     return new_state, out
-
-
-def check_replan(name: str, value) -> None:
-    """ValueError naming ``name`` unless the (concrete) ``replan`` share lies in [0, 1]."""
-    if not isinstance(value, jax.core.Tracer) and not np.all((np.asarray(value) >= 0) & (np.asarray(value) <= 1)):
-        raise ValueError(f"{name}: must lie in [0, 1], got {value}")
 
 
 def validate_params(params: GeneratorParams) -> None:

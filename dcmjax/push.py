@@ -115,6 +115,20 @@ def plan_shift_gain(terms: AnkleTerms, n):
     return jnp.where((terms.index >= n) | (terms.index < 0), terms.f_step, 1.0 - terms.c_cur - terms.c_next)
 
 
+def check_replan(name: str, value) -> None:
+    """ValueError naming ``name`` unless the (concrete) ``replan`` share lies in [0, 1]."""
+    if not isinstance(value, jax.core.Tracer) and not np.all((np.asarray(value) >= 0) & (np.asarray(value) <= 1)):
+        raise ValueError(f"{name}: must lie in [0, 1], got {value}")
+
+
+def replanned_terms(terms: AnkleTerms, n, replan):
+    """``terms`` with f_step the DCM's response to moving p_index when the share ``replan``
+    (in [0, 1]) of the move also shifts p_index+1 .. p_n: f_step + replan (f_plan - f_step),
+    f_plan = :func:`plan_shift_gain`. ``replan = 0`` returns f_step bit for bit. Holds for
+    any timing of the walk (the shift argument does not use the durations)."""
+    return terms._replace(f_step=terms.f_step + replan * (plan_shift_gain(terms, n) - terms.f_step))
+
+
 def assemble_terms(kind, i, n, yaw, c_start, c_ss, a_ds, c_ds_next, f_ss, f_ds, like) -> AnkleTerms:
     """The :class:`AnkleTerms` of the phase ``kind`` of step ``i`` (of ``n``) from its
     per-phase pieces: current-foot scale in start / SS / DS, next-foot scale in DS,

@@ -21,7 +21,7 @@ from .dcm import (
     walking_step,
 )
 from .gait import FootShape, Gait
-from .push import StepLimits, adjustment_from_error, limit_footstep
+from .push import StepLimits, adjustment_from_error, check_replan, limit_footstep, replanned_terms
 from .timing import TimingLimits, _check_set_timed, ankle_terms_timed, boundaries_timed, phase_at_timed
 
 
@@ -158,11 +158,16 @@ class TimedStepAdjustment(NamedTuple):
 
 
 def retime_and_adjust(footsteps_ref, footsteps, gait: Gait, foot: FootShape, limits: StepLimits,
-                      timing_limits: TimingLimits, t_ss_steps, ph: Phase, xi_xy, active, stepping=1.0):
+                      timing_limits: TimingLimits, t_ss_steps, ph: Phase, xi_xy, active, stepping=1.0, replan=0.0):
     """Re-time (where ``active`` and in single support), then adjust the footstep as the
     paper does (``stepping`` scales eq. (22) as in the generator; 0 moves nothing).
     ``footsteps_ref`` gives the reference plan (the generator adds the stumble offset
     there), ``footsteps`` the stored footsteps the adjustment and the limits act on.
+    ``replan`` (in [0, 1]): the share of the adjustment that the caller also applies to
+    every later footstep (:attr:`dcmjax.GeneratorParams.replan`); the rule and the step
+    then use the gain of that joint move (:func:`dcmjax.push.replanned_terms`: in single
+    support it is g (1 - alpha_DS,0) for the later footsteps, so K stays independent of
+    the timing and the rule keeps its closed form).
     Returns ``(TimedStepAdjustment, ref DcmState at the new timing, AnkleTerms,
     StepAdjustment before the limits)``. Unchecked; the building block of the generator
     tick and of :func:`timed_step_adjustment`."""
@@ -171,7 +176,7 @@ def retime_and_adjust(footsteps_ref, footsteps, gait: Gait, foot: FootShape, lim
     i = walking_step(ph, n)
     b = gait.b
     bd = boundaries_timed(footsteps_ref, gait, T, i)
-    terms = ankle_terms_timed(footsteps_ref, gait, T, ph)
+    terms = replanned_terms(ankle_terms_timed(footsteps_ref, gait, T, ph), n, replan)
     t_i, loc = T[i], ph.local_time
     tau_cur = jnp.maximum(t_i - loc, 0.0)
     g_cur = gamma_ss(jnp.clip(loc, 0.0, t_i), t_i, b)
@@ -188,7 +193,7 @@ def retime_and_adjust(footsteps_ref, footsteps, gait: Gait, foot: FootShape, lim
     T = T.at[i].set(t_new)
     rt = rt._replace(tau=jnp.where(on, rt.tau, tau_cur), changed=changed)
     ref = dcm_from_boundaries(bd, gait._replace(t_ss=t_new), ph)
-    terms = ankle_terms_timed(footsteps_ref, gait, T, ph)
+    terms = replanned_terms(ankle_terms_timed(footsteps_ref, gait, T, ph), n, replan)
     adj = adjustment_from_error(terms, foot, xi_xy - ref.xi[:2])
     target = limit_footstep(footsteps[idx, :2] + stepping * adj.dp, stance, limits, footsteps[idx, :2])
     moves = (terms.index >= 0) & (stepping > 0)
@@ -198,8 +203,9 @@ def retime_and_adjust(footsteps_ref, footsteps, gait: Gait, foot: FootShape, lim
     return out, ref, terms, adj
 
 
-def _check_timed_adjustment(plan, gait, foot, limits, timing_limits, t_ss_steps, t, xi):
+def _check_timed_adjustment(plan, gait, foot, limits, timing_limits, t_ss_steps, t, xi, replan=0.0):
     _check_set_timed(plan, gait, foot, t_ss_steps, t)
+    check_replan("replan", replan)
     if not isinstance(limits, StepLimits):
         raise ValueError(f"limits: expected a dcmjax.StepLimits, got {type(limits).__name__}")
     limits.validate()
@@ -213,7 +219,7 @@ def _check_timed_adjustment(plan, gait, foot, limits, timing_limits, t_ss_steps,
 
 @checked_jit(_check_timed_adjustment)
 def timed_step_adjustment(plan: DcmPlan, gait: Gait, foot: FootShape, limits: StepLimits,
-                          timing_limits: TimingLimits, t_ss_steps, t, xi) -> TimedStepAdjustment:
+                          timing_limits: TimingLimits, t_ss_steps, t, xi, replan=0.0) -> TimedStepAdjustment:
     """Step timing and location for the measured DCM ``xi`` at time ``t`` (world frame).
 
     In single support: re-time the remaining single support by the rule of the module
@@ -223,10 +229,13 @@ def timed_step_adjustment(plan: DcmPlan, gait: Gait, foot: FootShape, limits: St
     error on the boundary of the ankle set wherever ``retiming.feasible`` and the footstep
     moved (rectangular feet), and inside it when nothing had to move. Elsewhere the timing
     is kept and this is :func:`dcmjax.step_adjustment` followed by :func:`dcmjax.limit_footstep`.
+    With ``replan`` r in [0, 1] (positional, after ``xi``), the same holds once the caller
+    also moves every footstep after ``index`` by r ``dp`` (:attr:`dcmjax.GeneratorParams.replan`).
     """
     feet = plan.footsteps
     T = jnp.asarray(t_ss_steps, feet.dtype)
     ph = phase_at_timed(gait, T, t)
     xi = jnp.asarray(xi)
-    out, _, _, _ = retime_and_adjust(feet, feet, gait, foot, limits, timing_limits, T, ph, xi[:2], jnp.asarray(True))
+    out, _, _, _ = retime_and_adjust(feet, feet, gait, foot, limits, timing_limits, T, ph, xi[:2], jnp.asarray(True),
+                                     1.0, replan)
     return out

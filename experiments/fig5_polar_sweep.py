@@ -166,12 +166,11 @@ def backend_class(a):
 def make_backend(a, robot, push_times=None):
     """The sweep backend of the options ``a`` (ValueError naming the field)."""
     if getattr(a, "replan", None) is not None:
-        from dcmjax.generator import check_replan
+        from dcmjax.push import check_replan
 
         check_replan("replan", a.replan)
-        if TIMING in a.strategies or (a.backend == "mjx" and a.mjx_standing):
-            raise ValueError("replan: only with the paper's strategies on a walking robot (the timed "
-                             "generator and the standing robot do not re-plan)")
+        if a.backend == "mjx" and a.mjx_standing:
+            raise ValueError("replan: only on a walking robot (the standing robot has no plan to re-plan)")
     if a.backend == "lip":
         from dcmjax.sim import LipSweepBackend
 

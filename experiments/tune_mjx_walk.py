@@ -136,7 +136,7 @@ def main_mjx_walk(a):
         if a.w_dev is not None:
             cfg = cfg._replace(w_dev=a.w_dev)
         if a.replan is not None:
-            from dcmjax.generator import check_replan
+            from dcmjax.push import check_replan
 
             check_replan("replan", a.replan)
             cfg = cfg._replace(replan=float(a.replan))

@@ -42,6 +42,21 @@ def test_shift_gain_is_the_plans_response_to_moving_the_rest_of_it(n_steps, seed
     np.testing.assert_allclose(dxi[:2], [float(f), 0.0], atol=1e-9)  # the DCM is linear in the footsteps
 
 
+def assert_moved_by_replan(footsteps_after, footsteps_before, out, replan) -> bool:
+    """The tick moved footstep ``out.index`` by ``out.dp``, every later one by replan x dp
+    and none before; nothing where no footstep moved (then returns False)."""
+    k = int(out.index)
+    moved = np.asarray(footsteps_after) - np.asarray(footsteps_before)
+    if k < 0:
+        np.testing.assert_array_equal(moved, 0.0)
+        return False
+    dp = np.asarray(out.dp)
+    np.testing.assert_allclose(moved[k, :2], dp, atol=1e-14)
+    np.testing.assert_allclose(moved[k + 1 :, :2], np.broadcast_to(replan * dp, moved[k + 1 :, :2].shape), atol=1e-14)
+    np.testing.assert_array_equal(moved[:k], 0.0)
+    return True
+
+
 @given(st.integers(3, 6), st.integers(0, 2**31 - 1), st.floats(0, 1), st.floats(0, 1),
        st.tuples(st.floats(-0.08, 0.08), st.floats(-0.08, 0.08)))
 def test_tick_with_replan_equals_replanning_the_moved_walk(n_steps, seed, frac, replan, err):
@@ -54,15 +69,9 @@ def test_tick_with_replan_equals_replanning_the_moved_walk(n_steps, seed, frac, 
     plan = d.plan_dcm(feet, gait)
     xi = d.dcm_at(plan, gait, t).xi.at[:2].add(jnp.asarray(err))
     st_, out = d.generator_tick(params, d.init_state(feet), d.GeneratorInputs(jnp.asarray(t), xi, jnp.zeros(2)))
-    k = int(out.index)
-    moved = np.asarray(st_.footsteps) - np.asarray(feet)
-    if k < 0:
-        np.testing.assert_array_equal(moved, 0.0)
+    if not assert_moved_by_replan(st_.footsteps, feet, out, replan):
         return
     dp = np.asarray(out.dp)
-    np.testing.assert_allclose(moved[k, :2], dp, atol=1e-14)
-    np.testing.assert_allclose(moved[k + 1 :, :2], np.broadcast_to(replan * dp, moved[k + 1 :, :2].shape), atol=1e-14)
-    np.testing.assert_array_equal(moved[:k], 0.0)
     # the tick's reference is that of the moved walk (linear update, exact) ...
     ref2 = d.dcm_at(d.plan_dcm(st_.footsteps, gait), gait, t)
     np.testing.assert_allclose(out.xi_ref, ref2.xi, atol=1e-12)
@@ -125,7 +134,7 @@ def test_with_replan_the_walk_goes_on_from_where_it_stepped():
     np.testing.assert_allclose(np.asarray(s0.footsteps)[k + 1 :], np.asarray(feet)[k + 1 :], atol=1e-12)
 
 
-def test_replan_option_reaches_the_generator_and_is_refused_where_it_does_not_apply(tmp_path):
+def test_replan_option_reaches_the_generator_and_is_range_checked(tmp_path):
     from experiments import fig5_polar_sweep as F
     from experiments.robot_args import resolve
 
@@ -136,6 +145,4 @@ def test_replan_option_reaches_the_generator_and_is_refused_where_it_does_not_ap
     common = ["--backend", "lip", "--directions", "4", "--no-progress", "--out", str(tmp_path / "x")]
     with pytest.raises(SystemExit, match=r"replan: must lie in \[0, 1\], got 1.5"):
         F.main(common + ["--replan", "1.5"])
-    with pytest.raises(SystemExit, match="replan: only with the paper's strategies"):
-        F.main(common + ["--replan", "1", "--strategies", "ankle,ankle+step+timing"])
     assert not (tmp_path / "x" / "cells.jsonl").exists()  # refused before any rollout

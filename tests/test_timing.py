@@ -136,16 +136,20 @@ def _setting():
 
 
 @jax.jit
-def _adjust_and_replan(feet, T, t, errs):
+def _adjust_and_replan(feet, T, t, errs, replan=0.0):
     """For each DCM error: re-time and adjust, re-plan with both, and say where the
-    remaining error lies (signed distance to the re-timed ankle set)."""
+    remaining error lies (signed distance to the re-timed ankle set). With ``replan``
+    the footsteps after the moved one move by replan x dp too."""
     plan = d.plan_dcm_timed.raw(feet, GAIT, T)
     ref = d.dcm_at_timed.raw(plan, GAIT, T, t)
+    n = feet.shape[0] - 1
 
     def one(e):
         xi = ref.xi.at[:2].add(e)
-        a = d.timed_step_adjustment.raw(plan, GAIT, FOOT, LIM, TL, T, t, xi)
-        feet2 = feet.at[jnp.clip(a.index, 0), :2].set(a.footstep)
+        a = d.timed_step_adjustment.raw(plan, GAIT, FOOT, LIM, TL, T, t, xi, replan)
+        k = jnp.clip(a.index, 0)
+        later = (jnp.arange(n + 1) > k)[:, None] & (a.index >= 0)
+        feet2 = feet.at[:, :2].add(jnp.where(later, replan * a.dp, 0.0)).at[k, :2].set(a.footstep)
         plan2 = d.plan_dcm_timed.raw(feet2, GAIT, a.t_ss_steps)
         rem = xi[:2] - d.dcm_at_timed.raw(plan2, GAIT, a.t_ss_steps, t).xi[:2]
         poly = d.ankle_set_timed.raw(plan2, GAIT, FOOT, a.t_ss_steps, t)
