@@ -247,7 +247,8 @@ def main(argv=None):
     from dcmjax.plot import polar_plot
 
     polar_plot(os.path.join(a.out, "polar.png"), cfg.directions_deg(), {s: res[s] for s in strategies}, bound,
-               title=f"Max recoverable push [N s], {a.backend.upper()} backend", bound_timing=bound_timing)
+               title=f"Max recoverable push [N s], {a.backend.upper()} backend"
+               + (f", re-planning walk (replan {a.replan:g})" if a.replan else ""), bound_timing=bound_timing)
     wall = time.perf_counter() - t0
     print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}); "
           f"wrote {a.out}/results.json, results.csv, polar.png")
