@@ -166,6 +166,22 @@ def waist_biped_xml():
             .replace("FEET", "".join(feet)).replace("JOINTS", " ".join(joints)))
 
 
+@pytest.mark.parametrize("kind, kp, kd", [("position", 200.0, 4.0), ("velocity", 100.0 / 0.2, 20.0)])
+def test_servo_gains_become_the_hold_gains(tmp_path, kind, kp, kd):
+    """Position servos (bias -kp q - kv qdot) hold at their kp / kv, velocity servos (bias
+    -kv qdot, no stiffness) at their kv with the default stiffness; both become torque
+    motors limited by their force range."""
+    attrs = 'kp="200" kv="4"' if kind == "position" else 'kv="20"'
+    xml = waist_biped_xml().replace('<motor ctrlrange="-100 100"/>', f'<{kind} {attrs} forcerange="-100 100"/>')
+    (tmp_path / "biped.xml").write_text(xml.replace("<motor name=", f"<{kind} name="))
+    r = load_robot(write(tmp_path, dict(mjcf="biped.xml", keyframe="stand", root_body="trunk", torso_body="trunk",
+                                        left_sole="l_sole", right_sole="r_sole")))
+    np.testing.assert_allclose(r.hold_kp, kp)
+    np.testing.assert_allclose(r.hold_kd, kd)
+    np.testing.assert_allclose(r.ctrl_hi, 100.0)
+    assert np.all(r.mj.actuator_biastype == 0) and np.allclose(r.mj.actuator_gainprm[:, 0], 1.0)
+
+
 def test_a_waist_on_both_leg_chains_is_shared(tmp_path):
     """Legs hung from a hip body below a waist joint, root at the trunk: the waist lies on
     both legs' chains; it gets both feet's stance terms and the hold gains, and the

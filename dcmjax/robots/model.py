@@ -5,8 +5,9 @@ What is derived, and how (``load_robot``):
 * **actuators** become torque motors (``mujoco.MjSpec``; gain 1, no bias, no dynamics,
   gear 1, ctrl = joint torque [N m]); the torque limit is the actuator's force range x
   gear, else the joint's ``actuatorfrcrange``, else (a motor) its control range x gear,
-  else (a servo with no force limit) its gain x half the joint range. A servo's own gain
-  (kp, kv) becomes the hold gain of a joint off the legs. Every actuator must drive one
+  else (a servo with no force limit) its gain x half the joint range. A servo's own gains
+  (kp, kv) become the hold gains of a joint off the legs (a velocity servo has no kp: the
+  default stiffness, limit / 0.2 rad, holds it). Every actuator must drive one
   hinge or slide joint. Nothing else in the model changes (but ``timestep``/``mass``).
 * **legs**: the joints on the kinematic chain from ``root_body`` down to each sole's body;
   each must be actuated. A joint on both chains (a waist between the root and the hips)
@@ -104,7 +105,8 @@ def _torque_limit(a, m_orig, j):
         lim = np.asarray(a.ctrlrange, float) * abs(gear)
     else:
         span = 0.5 * float(m_orig.jnt_range[j, 1] - m_orig.jnt_range[j, 0]) if m_orig.jnt_limited[j] else np.pi
-        k = abs(float(a.gainprm[0]) * gear) * span
+        stiffness = float(a.biasprm[1]) if a.biastype == mujoco.mjtBias.mjBIAS_AFFINE and a.biasprm[1] != 0 else float(a.gainprm[0])
+        k = abs(stiffness * gear) * span
         lim = np.array([-k, k])
     lim = np.sort(lim)
     if not lim[1] > lim[0]:
@@ -127,7 +129,8 @@ def _convert_actuators(spec, m_orig):
             raise ValueError(f"actuator {name}: its joint must be a hinge or slide")
         gear = float(a.gear[0])
         servo = a.biastype == mujoco.mjtBias.mjBIAS_AFFINE
-        kp.append(abs(float(a.gainprm[0]) * gear) if servo else 0.0)
+        # position servo: bias -kp q - kv qdot; a velocity servo has no stiffness (biasprm[1] = 0)
+        kp.append(abs(float(a.biasprm[1]) * gear) if servo else 0.0)
         kv.append(abs(float(a.biasprm[2]) * gear) if servo else 0.0)
         lims.append(_torque_limit(a, m_orig, j))
         a.dyntype, a.gaintype, a.biastype = mujoco.mjtDyn.mjDYN_NONE, mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_NONE
