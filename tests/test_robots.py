@@ -166,6 +166,28 @@ def waist_biped_xml():
             .replace("FEET", "".join(feet)).replace("JOINTS", " ".join(joints)))
 
 
+def test_a_scene_that_includes_the_robot_loads_and_its_hash_covers_the_include(tmp_path):
+    """The Menagerie layout: scene.xml (floor) includes the robot's XML; the robot loads
+    from the scene, and editing the included file changes the robot's hash."""
+    from dcmjax.robots import read_robot_file
+    from dcmjax.robots.spec import model_files
+
+    body = waist_biped_xml()
+    robot_xml = body.replace('<geom name="floor" type="plane" size="5 5 0.1"/>', "")
+    (tmp_path / "parts").mkdir()
+    (tmp_path / "parts" / "biped.xml").write_text(robot_xml)
+    (tmp_path / "scene.xml").write_text('<mujoco model="scene"><include file="parts/biped.xml"/>'
+                                        '<worldbody><geom name="floor" type="plane" size="5 5 0.1"/></worldbody></mujoco>')
+    rf = write(tmp_path, dict(mjcf="scene.xml", keyframe="stand", root_body="trunk", torso_body="trunk",
+                              left_sole="l_sole", right_sole="r_sole"))
+    assert model_files(str(tmp_path / "scene.xml")) == [str(tmp_path / "scene.xml"), str(tmp_path / "parts" / "biped.xml")]
+    r = load_robot(rf)
+    assert r.mj.nu == 13 and r.floor_mask.sum() == 1
+    before = read_robot_file(rf).sha256
+    (tmp_path / "parts" / "biped.xml").write_text(robot_xml.replace('mass="15"', 'mass="16"'))
+    assert read_robot_file(rf).sha256 != before
+
+
 @pytest.mark.parametrize("kind, kp, kd", [("position", 200.0, 4.0), ("velocity", 100.0 / 0.2, 20.0)])
 def test_servo_gains_become_the_hold_gains(tmp_path, kind, kp, kd):
     """Position servos (bias -kp q - kv qdot) hold at their kp / kv, velocity servos (bias

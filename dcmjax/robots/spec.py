@@ -43,7 +43,8 @@ PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 @dataclasses.dataclass(frozen=True)
 class RobotFile:
     """A parsed, checked robot file. ``mjcf``: absolute path; ``options``: the optional keys
-    given (a dict); ``sha256``: hash over the robot file and the MJCF's bytes."""
+    given (a dict); ``sha256``: hash over the bytes of the robot file, the MJCF and the XML files it
+    includes (:func:`model_files`)."""
 
     path: str
     name: str
@@ -84,6 +85,34 @@ def _find_mjcf(value: str, base: str) -> str | None:
         if os.path.isfile(cand):
             return os.path.abspath(cand)
     return None
+
+
+def model_files(mjcf: str) -> list:
+    """The MJCF and every XML file it includes (``<include file=...>``, recursively; a path
+    relative to the including file's folder, else to the main file's, as MuJoCo looks for
+    it), in order: what the robot's hash covers. Meshes and textures are not included."""
+    import xml.etree.ElementTree as ET
+
+    out, todo, main_dir = [], [os.path.abspath(mjcf)], os.path.dirname(os.path.abspath(mjcf))
+    while todo:
+        path = todo.pop(0)
+        if path in out:
+            continue
+        out.append(path)
+        try:
+            tree = ET.parse(path)
+        except (ET.ParseError, OSError):
+            continue  # MuJoCo reports a bad file when the model is built
+        for inc in tree.iter("include"):
+            f = inc.get("file")
+            if not f:
+                continue
+            for d in (os.path.dirname(path), main_dir):
+                cand = f if os.path.isabs(f) else os.path.join(d, f)
+                if os.path.isfile(cand):
+                    todo.append(os.path.abspath(cand))
+                    break
+    return out
 
 
 def _number(key, v, kind):
@@ -149,8 +178,11 @@ def read_robot_file(path_or_name: str, mjcf: str | None = None) -> RobotFile:
         raise ValueError(f"mjcf: file {given!r} not found (relative to {base} or DCMJAX_MODEL_PATH); "
                          "point it at the model in your Menagerie / Playground checkout (--mjcf PATH)")
     options = check_options({k: v for k, v in raw.items() if k not in REQUIRED})
-    with open(found, "rb") as f:
-        sha = hashlib.sha256(raw_bytes + b"\0" + f.read()).hexdigest()
+    h = hashlib.sha256(raw_bytes)
+    for part in model_files(found):
+        with open(part, "rb") as f:
+            h.update(b"\0" + f.read())
+    sha = h.hexdigest()
     name = options.pop("name", os.path.splitext(os.path.basename(path))[0])
     return RobotFile(path, name, found, raw["keyframe"], raw["root_body"], raw["torso_body"], raw["left_sole"],
                      raw["right_sole"], options, sha)
