@@ -202,6 +202,11 @@ def test_servo_gains_become_the_hold_gains(tmp_path, kind, kp, kd):
     np.testing.assert_allclose(r.hold_kd, kd)
     np.testing.assert_allclose(r.ctrl_hi, 100.0)
     assert np.all(r.mj.actuator_biastype == 0) and np.allclose(r.mj.actuator_gainprm[:, 0], 1.0)
+    if kind == "velocity":  # no force range: kv x the largest speed command, 20 x 4 rad/s
+        bare = xml.replace(f'<{kind} {attrs} forcerange="-100 100"/>', f'<{kind} {attrs} ctrlrange="-4 4"/>')
+        (tmp_path / "biped.xml").write_text(bare.replace("<motor name=", f"<{kind} name="))
+        r = load_robot(str(tmp_path / "robot.toml"))
+        np.testing.assert_allclose(r.ctrl_hi, 80.0)
 
 
 def test_a_waist_on_both_leg_chains_is_shared(tmp_path):

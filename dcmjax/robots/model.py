@@ -5,7 +5,8 @@ What is derived, and how (``load_robot``):
 * **actuators** become torque motors (``mujoco.MjSpec``; gain 1, no bias, no dynamics,
   gear 1, ctrl = joint torque [N m]); the torque limit is the actuator's force range x
   gear, else the joint's ``actuatorfrcrange``, else (a motor) its control range x gear,
-  else (a servo with no force limit) its gain x half the joint range. A servo's own gains
+  else (a position servo with no force limit) its kp x half the joint range, (a velocity
+  servo) its kv x its largest speed command. A servo's own gains
   (kp, kv) become the hold gains of a joint off the legs (a velocity servo has no kp: the
   default stiffness, limit / 0.2 rad, holds it). Every actuator must drive one
   hinge or slide joint. Nothing else in the model changes (but ``timestep``/``mass``).
@@ -103,6 +104,10 @@ def _torque_limit(a, m_orig, j):
         lim = np.asarray(m_orig.jnt_actfrcrange[j], float)
     elif a.gaintype == mujoco.mjtGain.mjGAIN_FIXED and a.biastype == mujoco.mjtBias.mjBIAS_NONE:
         lim = np.asarray(a.ctrlrange, float) * abs(gear)
+    elif a.biastype == mujoco.mjtBias.mjBIAS_AFFINE and a.biasprm[1] == 0 and a.biasprm[2] != 0:
+        # a velocity servo: its gain x the largest commanded speed (the torque from rest)
+        k = abs(float(a.biasprm[2]) * gear) * float(np.max(np.abs(a.ctrlrange)))
+        lim = np.array([-k, k])
     else:
         span = 0.5 * float(m_orig.jnt_range[j, 1] - m_orig.jnt_range[j, 0]) if m_orig.jnt_limited[j] else np.pi
         stiffness = float(a.biasprm[1]) if a.biastype == mujoco.mjtBias.mjBIAS_AFFINE and a.biasprm[1] != 0 else float(a.gainprm[0])
