@@ -21,7 +21,7 @@ from .dcm import (
     walking_step,
 )
 from .gait import FootShape, Gait
-from .push import StepLimits, adjustment_from_error, check_replan, limit_footstep, replanned_terms
+from .push import StepLimits, adjustment_from_error, check_replan, lateral_range, limit_footstep, replanned_terms
 from .timing import TimingLimits, _check_set_timed, ankle_terms_timed, boundaries_timed, phase_at_timed
 
 
@@ -64,8 +64,7 @@ def _axes(foot_vertices):
 def limit_box(limits: StepLimits, side):
     """Reachable footstep region of :func:`dcmjax.limit_footstep` (4, 2) in the stance frame
     for a swing foot on ``side`` (+1 left, -1 right), CCW."""
-    lat_lo = jnp.maximum(limits.min_width, limits.nominal_width - limits.max_dy)
-    lat_hi = jnp.maximum(limits.nominal_width + limits.max_dy, lat_lo)
+    lat_lo, lat_hi = lateral_range(limits)
     y_a, y_b = side * lat_lo, side * lat_hi
     y0, y1 = jnp.minimum(y_a, y_b), jnp.maximum(y_a, y_b)
     dx = jnp.asarray(limits.max_dx)

@@ -92,8 +92,20 @@ class Robot:
                 "mass_kg": self.mass, "nu": int(self.mj.nu), "legs": [int(m.sum()) for m in self.leg_mask]}
 
 
-def _torque_limit(a, m_orig, j):
-    """Joint-torque limit (lo, hi) [N m] of actuator ``a`` (MjSpec) driving joint id ``j``."""
+def _servo_gains(a):
+    """(kp, kv) of actuator ``a`` (MjSpec) in joint space [N m/rad], [N m s/rad]: a servo's
+    bias is -kp q - kv qdot (a velocity servo has kp = 0); (0, 0) for a motor."""
+    import mujoco
+
+    if a.biastype != mujoco.mjtBias.mjBIAS_AFFINE:
+        return 0.0, 0.0
+    gear = abs(float(a.gear[0]))
+    return abs(float(a.biasprm[1])) * gear, abs(float(a.biasprm[2])) * gear
+
+
+def _torque_limit(a, m_orig, j, kp: float, kv: float):
+    """Joint-torque limit (lo, hi) [N m] of actuator ``a`` (MjSpec) driving joint id ``j``,
+    whose servo gains are ``kp``, ``kv`` (:func:`_servo_gains`)."""
     import mujoco
 
     gear = float(a.gear[0])
@@ -104,14 +116,12 @@ def _torque_limit(a, m_orig, j):
         lim = np.asarray(m_orig.jnt_actfrcrange[j], float)
     elif a.gaintype == mujoco.mjtGain.mjGAIN_FIXED and a.biastype == mujoco.mjtBias.mjBIAS_NONE:
         lim = np.asarray(a.ctrlrange, float) * abs(gear)
-    elif a.biastype == mujoco.mjtBias.mjBIAS_AFFINE and a.biasprm[1] == 0 and a.biasprm[2] != 0:
-        # a velocity servo: its gain x the largest commanded speed (the torque from rest)
-        k = abs(float(a.biasprm[2]) * gear) * float(np.max(np.abs(a.ctrlrange)))
+    elif kp == 0 and kv > 0:  # a velocity servo: its kv x the largest speed command (the torque from rest)
+        k = kv * float(np.max(np.abs(a.ctrlrange)))
         lim = np.array([-k, k])
     else:
         span = 0.5 * float(m_orig.jnt_range[j, 1] - m_orig.jnt_range[j, 0]) if m_orig.jnt_limited[j] else np.pi
-        stiffness = float(a.biasprm[1]) if a.biastype == mujoco.mjtBias.mjBIAS_AFFINE and a.biasprm[1] != 0 else float(a.gainprm[0])
-        k = abs(stiffness * gear) * span
+        k = (kp if kp > 0 else abs(float(a.gainprm[0]) * gear)) * span
         lim = np.array([-k, k])
     lim = np.sort(lim)
     if not lim[1] > lim[0]:
@@ -132,12 +142,10 @@ def _convert_actuators(spec, m_orig):
         j = m_orig.actuator_trnid[i, 0]
         if int(m_orig.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE)):
             raise ValueError(f"actuator {name}: its joint must be a hinge or slide")
-        gear = float(a.gear[0])
-        servo = a.biastype == mujoco.mjtBias.mjBIAS_AFFINE
-        # position servo: bias -kp q - kv qdot; a velocity servo has no stiffness (biasprm[1] = 0)
-        kp.append(abs(float(a.biasprm[1]) * gear) if servo else 0.0)
-        kv.append(abs(float(a.biasprm[2]) * gear) if servo else 0.0)
-        lims.append(_torque_limit(a, m_orig, j))
+        kp_a, kv_a = _servo_gains(a)
+        kp.append(kp_a)
+        kv.append(kv_a)
+        lims.append(_torque_limit(a, m_orig, j, kp_a, kv_a))
         a.dyntype, a.gaintype, a.biastype = mujoco.mjtDyn.mjDYN_NONE, mujoco.mjtGain.mjGAIN_FIXED, mujoco.mjtBias.mjBIAS_NONE
         a.gainprm = np.r_[1.0, np.zeros(len(a.gainprm) - 1)]
         a.biasprm = np.zeros(len(a.biasprm))
