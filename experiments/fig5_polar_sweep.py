@@ -248,7 +248,8 @@ def main(argv=None):
 
     polar_plot(os.path.join(a.out, "polar.png"), cfg.directions_deg(), {s: res[s] for s in strategies}, bound,
                title=f"Max recoverable push [N s], {a.backend.upper()} backend"
-               + (f", re-planning walk (replan {a.replan:g})" if a.replan else ""), bound_timing=bound_timing)
+               + (f", {robot.name}" if robot is not None and robot.name != "toro" else "")
+               + (f"\nre-planning walk (replan {a.replan:g})" if a.replan else ""), bound_timing=bound_timing)
     wall = time.perf_counter() - t0
     print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}); "
           f"wrote {a.out}/results.json, results.csv, polar.png")
