@@ -325,10 +325,15 @@ def preload_plotting():
 def sweep_bounds(a, directions_deg, with_timing: bool):
     """``(bound, bound_timing)`` drawn on the sweep: None for the standing MJX robot;
     ``bound_timing`` only ``with_timing``."""
+    import jax
+
     if a.backend == "mjx" and a.mjx_standing:
         return None, None
-    bound = backend_bound(a, directions_deg)
-    return bound, (backend_bound_timing(a, directions_deg) if with_timing else None)
+    # on the host's CPU: on a GPU each of these small eager ops would first compile a kernel
+    # (seconds in all, in the cold sweep's critical path); the device is the thread's own setting
+    with jax.default_device(jax.local_devices(backend="cpu")[0]):
+        bound = backend_bound(a, directions_deg)
+        return bound, (backend_bound_timing(a, directions_deg) if with_timing else None)
 
 
 def backend_bound(a, directions_deg):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -48,6 +49,30 @@ class SwingDisturbance(NamedTuple):
     def displacement(self, t):
         s = jnp.clip((t - self.start) / self.duration, 0.0, 1.0)
         return s * jnp.asarray(self.offset)
+
+
+def tie_carry(carry, *inputs):
+    """``carry`` (a pytree) with zero added to each leaf, a zero that depends on every
+    floating leaf of ``inputs`` (0 x the sum of their finite values; bool leaves are or-ed
+    with it). The values are unchanged; what changes is that under ``jax.vmap`` every carry
+    leaf varies over the batch, and under ``jax.jvp`` has a tangent, from the first tick
+    wherever any input does. Why: jax's scan batching and jvp rules re-trace the body until
+    they know which carry entries vary, once per widening; a walking MJX rollout's body
+    (about 18 000 equations) was traced three times, about 6 s of a cold sweep."""
+    leaves = [x for x in jax.tree_util.tree_leaves(inputs)
+              if jnp.issubdtype(jnp.result_type(x), jnp.floating)]
+    if not leaves:
+        return carry
+    total = sum(jnp.sum(jnp.where(jnp.isfinite(x), x, 0.0)) for x in leaves)
+    zero = 0.0 * total
+
+    def tie(x):
+        x = jnp.asarray(x)
+        if x.dtype == jnp.bool_:
+            return x | (zero != 0.0)
+        return x + zero.astype(x.dtype)
+
+    return jax.tree_util.tree_map(tie, carry)
 
 
 def min_jerk(u):

@@ -40,7 +40,7 @@ from .. import polygon
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
-from .common import (Push, SwingDisturbance, check_push_setting, evaluate_by_timing, largest_ss_change,
+from .common import (Push, SwingDisturbance, check_push_setting, evaluate_by_timing, largest_ss_change, tie_carry,
                      support_polygon, swing_reference)
 
 
@@ -249,7 +249,8 @@ def lip_rollout(params: LipParams, footsteps, push: Push, n_ticks: int,
         return (new, max_err, last_err), rec
 
     zero = jnp.asarray(0.0, dtype)
-    (st, max_err, final_err), trace = jax.lax.scan(body, (st0, zero, zero), jnp.arange(n_ticks))
+    carry0 = tie_carry((st0, zero, zero), params, footsteps, push, swing_dist, t_end)
+    (st, max_err, final_err), trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
     final_err = jnp.where(jnp.isfinite(final_err), final_err, jnp.inf)
     recovered = (~st.fallen | (st.t_fall >= t_end)) & (final_err < params.xi_tol)
     change = polygon.safe_norm(st.gen.footsteps[:, :2] - footsteps[:, :2])

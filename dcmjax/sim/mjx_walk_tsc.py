@@ -67,7 +67,7 @@ from ..wbc import ground_force as gf
 from ..wbc import kinematics as kin
 from ..wbc import posture, swing, torso
 from ..wbc.estimate import XI_BUFFER, estimate_dcm, predict_dcm, remix_dcm  # noqa: F401 (re-exported)
-from .common import Push, SwingDisturbance, swing_reference
+from .common import Push, SwingDisturbance, swing_reference, tie_carry
 from .mjx_walk_results import TscResult, TscTrace, as_lip_result, landed_footsteps  # noqa: F401 (re-exported)
 
 
@@ -140,24 +140,24 @@ def walk_footsteps(robot: Robot, n_steps: int, step_length: float, d0):
     return feet
 
 
-_STANDING: dict = {}
-
-
 def standing_data(robot: Robot):
-    """``mjx.Data`` at the keyframe after one MJX forward pass (its index dtypes match what
-    ``mjx.step`` returns, also under ``jax_enable_x64``). Jitted and cached per robot and
-    precision: run op by op, ``mjx.forward`` dispatches thousands of small operations
-    (minutes on a GPU or a busy CPU, the bulk of a cold sweep's set-up)."""
+    """``mjx.Data`` at the keyframe after one forward pass, computed by C MuJoCo
+    (``mj_forward``, float64) and put on the device (``mjx.put_data``), each leaf cast to
+    the dtype ``mjx.make_data`` gives it, which is what ``mjx.step`` returns (also under
+    ``jax_enable_x64``, where ``put_data`` would give int32 contact indices). Not
+    ``jax.jit(mjx.forward)``: compiling that took 11 s of a cold GPU sweep's set-up (13 s on
+    this project's CPU), and run op by op it dispatches thousands of small operations.
+    The solver fields ``mjx.step`` recomputes (contacts, constraint rows, ``qLD``) may differ
+    from MJX's own forward pass; the kinematics the controller reads on the first tick agree
+    to float32 rounding."""
+    import mujoco
     from mujoco import mjx
 
-    key = (id(robot), bool(jax.config.read("jax_enable_x64")))
-    if key not in _STANDING:
-        def make():
-            d = mjx.make_data(robot.mx)
-            return mjx.forward(robot.mx, d.replace(qpos=jnp.asarray(robot.qpos0, d.qpos.dtype)))
-
-        _STANDING[key] = (robot, jax.jit(make))  # keeps robot alive, so its id stays unique
-    return _STANDING[key][1]()
+    md = mujoco.MjData(robot.mj)
+    md.qpos[:] = np.asarray(robot.qpos0, float)
+    mujoco.mj_forward(robot.mj, md)
+    like = mjx.make_data(robot.mx)
+    return jax.tree_util.tree_map(lambda a, ref: jnp.asarray(a, ref.dtype), mjx.put_data(robot.mj, md), like)
 
 
 def walk_setup(robot, n_steps: int, step_length: float | None = None, t_ss=None, t_ds=None, **kw):
@@ -365,7 +365,7 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
     f0 = pts0[:, :2]
     carry0 = (d0, init_state(footsteps, timing=timed), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0,
               zero, jnp.zeros((XI_BUFFER, 3), dtype), jnp.zeros((XI_BUFFER, 2), dtype), zero)
-    carry, trace = jax.lax.scan(body, carry0, jnp.arange(n_ticks))
+    carry, trace = jax.lax.scan(body, tie_carry(carry0, params, footsteps), jnp.arange(n_ticks))
     d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _, _ = carry
     ph = phase_of(gait, gst, jnp.minimum(t_fall, n_ticks * dt))
     ss_change = gst.ss_change if timed else jnp.zeros(n + 1, dtype)
