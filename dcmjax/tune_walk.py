@@ -17,7 +17,11 @@ inverts):
   ground force the LIP law asks for;
 * ``sw_frac`` -> (0.6, 1.0) (sigmoid): the fraction of T_SS at which the swing reference
   reaches the adjusted footstep. Earlier lands a moved footstep in time, later swings
-  gentler.
+  gentler;
+* optionally ``replan`` -> (0, 1) (sigmoid, :func:`with_replan_leaf`): the walk's
+  re-planning share (``GeneratorParams.replan``), how far the later footsteps follow each
+  adjusted one. It decides whether the step after a recovery step is a catch-up step back
+  onto the old plan, which is what tips toro over at its boundary (``experiments.walk_limits``).
 
 Objective (:func:`make_objective`): walking rollouts in the Fig. 5 setting (the push 0.05 s
 into the right-stance single support of step 3, 0.1 s long), ``horizon`` s past the push:
@@ -120,7 +124,17 @@ def to_params(theta, robot) -> dict:
     return {"foot_length": sole_l * u(theta["foot_l"]), "foot_width": sole_w * u(theta["foot_w"]),
             "k_xi": K_MIN + (K_MAX - K_MIN) * _sig(theta["k_xi"]), "vel_mix": _sig(theta["vel_mix"]),
             "k_rot": c["k_rot"] * scale, "d_rot": c["d_rot"] * scale,
-            "sw_frac": SW_MIN + (SW_MAX - SW_MIN) * _sig(theta["sw_frac"])}
+            "sw_frac": SW_MIN + (SW_MAX - SW_MIN) * _sig(theta["sw_frac"]),
+            **({"replan": _sig(theta["replan"])} if "replan" in theta else {})}
+
+
+def with_replan_leaf(theta: dict, replan0: float) -> dict:
+    """``theta`` with the re-planning share as a tuned leaf, started at ``replan0`` in (0, 1):
+    ``replan = sigmoid(theta["replan"])``, the walk's ``GeneratorParams.replan`` (how much
+    of each footstep adjustment the later footsteps follow; 0 is the paper's walk)."""
+    if not 0.0 < replan0 < 1.0:
+        raise ValueError(f"tune_replan: the start of the tuned re-planning share must lie in (0, 1), got {replan0}")
+    return {**theta, "replan": _logit(replan0)}
 
 
 def from_params(robot, foot_length=None, foot_width=None, k_xi=None, vel_mix=0.5, k_rot=None, sw_frac=0.85,

@@ -66,6 +66,10 @@ def parse(argv=None):
     ap.add_argument("--replan", type=float, default=None,
                     help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
                          "in [0, 1]); the tuned params carry it and every validation sweep runs with it")
+    ap.add_argument("--tune-replan", type=float, default=None, metavar="START",
+                    help="mjx-walk: tune the walk's re-planning share (GeneratorParams.replan, sigmoid in (0, 1)) as "
+                         "one more leaf, started at START in (0, 1); the validation's 'before' is the paper's walk "
+                         "(replan 0), 'after' the tuned share (not with --replan)")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

@@ -100,11 +100,11 @@ def run_validations(a, robot, doc: dict, path: str) -> None:
               f"(x{t['area_ratio']:.3f}); worst {t['worst_change_ns']:+.0f} N s")
 
 
-def gradient_label(a) -> str:
+def gradient_label(a, n_leaves: int = 6) -> str:
     if a.gradient == "smoothed":
         return (f"antithetic estimate of the Gaussian-smoothed loss's gradient (dcmjax.smoothed_grad), sigma "
                 f"{a.sigma:g}, {a.samples} pairs ({2 * a.samples + 1} evaluations per step)")
-    return "forward mode (jax.jacfwd), 6 tangents"
+    return f"forward mode (jax.jacfwd), {n_leaves} tangents"
 
 
 def main_mjx_walk(a):
@@ -155,6 +155,10 @@ def main_mjx_walk(a):
                 theta0 = TW.from_params(robot, **init)
             except ValueError as e:
                 raise ValueError(f"init_params: {e}") from None
+        if a.tune_replan is not None:
+            if a.replan is not None:
+                raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
+            theta0 = TW.with_replan_leaf(theta0, a.tune_replan)
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
@@ -169,13 +173,14 @@ def main_mjx_walk(a):
     steps = 2 if a.small else a.steps
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
           f"N s x {list(cfg.ladder or cfg.factors)}{' (ladder)' if cfg.ladder else ''}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
-          f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a)}")
+          f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a, len(theta0))}")
     objective = cfg._asdict()
     if not cfg.replan:  # the paper's walk: the key of the runs made before the option existed
         objective.pop("replan")
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
-              "gradient": gradient_label(a), "init_params": a.init_params}
+              "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
+              **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {})}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
         rng = np.random.default_rng(0)
         direction = {k: float(v) for k, v in zip(theta0, rng.normal(size=len(theta0)))}
@@ -188,7 +193,8 @@ def main_mjx_walk(a):
               f"{chk['per_push_max_rel_err'] if chk['per_push_max_rel_err'] is None else format(chk['per_push_max_rel_err'], '.2e')})")
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
-    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params")}))
+    key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
+                                                         "tune_replan_start") if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
         ck = json.load(open(ckpt_path))

@@ -197,3 +197,35 @@ def test_replan_reaches_the_tuners_walk_and_its_result(tmp_path):
     assert "replan" not in TW.export_params(TW.from_params(r), r)
     with pytest.raises(SystemExit, match=r"replan: must lie in \[0, 1\]"):
         tune.main(["--backend", "mjx-walk", "--replan", "1.5", "--out", str(tmp_path)])
+
+
+@given(theta=st.lists(st.floats(-60.0, 60.0), min_size=7, max_size=7))
+def test_the_replan_leaf_stays_a_share_and_inverts(theta):
+    r = load_robot("toro")
+    th = dict(zip(TW.NAMES + ("replan",), theta))
+    p = TW.export_params(th, r)
+    assert 0.0 <= p["replan"] <= 1.0 and math.isfinite(p["replan"])
+    back = TW.export_params(TW.with_replan_leaf(TW.from_params(r), 0.3), r)
+    assert back["replan"] == pytest.approx(0.3, rel=1e-12)
+
+
+def test_tune_replan_is_checked_before_the_tuner_builds(tmp_path):
+    from experiments import tune
+
+    for bad in ("0", "1.0", "-0.2"):
+        with pytest.raises(SystemExit, match=r"tune_replan: .*\(0, 1\)"):
+            tune.main(["--backend", "mjx-walk", "--tune-replan", bad, "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="tune_replan: .*--replan"):
+        tune.main(["--backend", "mjx-walk", "--tune-replan", "0.5", "--replan", "1", "--out", str(tmp_path)])
+
+
+def test_jvp_along_the_replan_leaf_matches_central_differences(small_objective):
+    """The re-planning share moves the later footsteps, which the DCM reference of the
+    current step already sees (eq. (4)'s backward recursion): a real derivative, checked
+    like the others."""
+    obj = small_objective
+    theta = TW.with_replan_leaf(TW.from_params(obj.robot), 0.5)
+    chk = TW.directional_check(obj, theta, {"replan": 1.0}, h=1e-4)
+    print(chk)
+    assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
+    assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
