@@ -175,12 +175,17 @@ def apply_params(base, p: dict):
     return base._replace(gen=gen, **fields)
 
 
-def load_params_for(path: str, robot, field: str = "params") -> dict:
+def load_params_for(path, robot, field: str = "params") -> dict:
     """The ``params`` of a tuning result (``experiments.tune``, either backend) checked
     against ``robot``: ValueError naming ``field`` where the file lacks them or the virtual
-    foot (full length x width [m]) does not fit strictly inside the robot's sole."""
+    foot (full length x width [m]) does not fit strictly inside the robot's sole. ``path``
+    may also be what a sweep's results record of its ``--params`` (``{"file", "values"}``):
+    then the recorded values are the ones checked and returned."""
     try:
-        p = json.load(open(path))["params"]
+        if isinstance(path, dict):
+            p, path = path["values"], path.get("file", "the recorded params")
+        else:
+            p = json.load(open(path))["params"]
         length, width = float(p["foot_length"]), float(p["foot_width"])
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{field}: {path} is not a tuning result with params.foot_length/foot_width ({e})") from None

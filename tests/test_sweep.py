@@ -294,3 +294,29 @@ def test_full_refinement_reports_the_last_impulse_before_the_first_failure():
     assert list(same["bisect"]) == list(same["dense"]) == list(same["full"]) == [27.0, 27.0]
     with pytest.raises(ValueError, match="refine"):
         SweepConfig(refine="thorough").validate()
+
+
+def test_a_changed_params_file_is_swept_afresh_not_resumed(tmp_path):
+    """A tuner writes its result to the same path every run: the sweep's fingerprint holds the
+    parameters themselves, so a rerun after the file changed does not resume the old cells."""
+    import json
+
+    from experiments import fig5_polar_sweep
+
+    params = tmp_path / "result.json"
+    common = ["--backend", "lip", "--directions", "2", "--max-impulse", "16", "--coarse-step", "8",
+              "--resolution", "4", "--settle", "1.0", "--params", str(params), "--no-progress",
+              "--out", str(tmp_path / "sweep")]
+    fingerprint = lambda: json.loads(open(tmp_path / "sweep" / "cells.jsonl").readline())["fingerprint"]
+    params.write_text(json.dumps({"params": {"foot_length": 0.10, "foot_width": 0.06, "k_xi": 3.0}}))
+    first = fig5_polar_sweep.main(common)
+    assert first["config"]["params"] == {"file": str(params), "values": {"foot_length": 0.10, "foot_width": 0.06,
+                                                                          "k_xi": 3.0}}
+    assert first["config"]["timing"]["calls"] > 0
+    fp1 = fingerprint()
+    again = fig5_polar_sweep.main(common)  # unchanged file: resumed, nothing evaluated again
+    assert again["config"]["timing"]["calls"] == 0 and fingerprint() == fp1
+    params.write_text(json.dumps({"params": {"foot_length": 0.02, "foot_width": 0.02, "k_xi": 1.0}}))
+    changed = fig5_polar_sweep.main(common)
+    assert changed["config"]["timing"]["calls"] > 0 and fingerprint() != fp1
+    assert changed["config"]["params"]["values"]["foot_length"] == 0.02
