@@ -14,7 +14,6 @@ them (default :class:`dcmjax.TimingLimits`).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -100,10 +99,8 @@ def lip_params_from_args(a):
         limits=limits,
         k_xi=jnp.full(3, a.k_xi),
     )
-    if a.params:
-        import json
-
-        tuned = json.load(open(a.params))["params"]
+    if a.params:  # read by resolve (experiments.robot_args.params_record)
+        tuned = a.params["values"]
         gen = gen._replace(foot=d.FootShape.rectangle(tuned["foot_length"], tuned["foot_width"]),
                            k_xi=jnp.asarray(tuned["k_xi"]) * jnp.ones(3))
         if "replan" in tuned:  # tuned on a re-planning walk
@@ -232,7 +229,6 @@ def main(argv=None):
     if a.replan is None:  # unset: the fingerprint of the sweeps made before the option existed
         extra.pop("replan")
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
-    extra["params"] = params_record(a.params)
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
     # the LIP capturability bounds (a walking robot pushed in single support) are many small
@@ -302,16 +298,6 @@ class TimedBackend:
             txt += ((f" (compilation about {est:.1f} s)" if est > 0 else "") +
                     f", later calls {s['later_calls_s']:.1f} s at {s['later_rollouts_per_s']:.0f} rollouts/s")
         return txt
-
-
-def params_record(path):
-    """What the results (and the resume fingerprint) record of ``--params``: the file and the
-    parameters it held, so a sweep re-run after the file changed (a tuner writes its result to
-    the same path each run) evaluates afresh instead of resuming the old parameters' cells."""
-    if not path:
-        return path
-    with open(path) as f:
-        return {"file": path, "values": json.load(f)["params"]}
 
 
 def enable_compilation_cache():

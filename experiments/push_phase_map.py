@@ -27,7 +27,7 @@ import time
 
 import numpy as np
 
-from experiments.fig5_polar_sweep import (TimedBackend, build_parser, enable_compilation_cache, make_backend, params_record,
+from experiments.fig5_polar_sweep import (TimedBackend, build_parser, enable_compilation_cache, make_backend,
                                           sweep_config)
 from experiments.robot_args import resolve
 
@@ -85,7 +85,6 @@ def main(argv=None):
                           "one_shape", "push_time", "push_times", "phases", "push_times_list")}
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     extra["push_times_s"] = times
-    extra["params"] = params_record(a.params)
     if a.replan is None:  # unset: the fingerprint of the maps made before the option existed
         extra.pop("replan")
     timed = TimedBackend(backend)

@@ -13,6 +13,20 @@ def add_robot_args(ap, default="toro"):
     ap.add_argument("--mjcf", default=None, help="override the robot file's MJCF path (your own model checkout)")
 
 
+def params_record(path: str) -> dict:
+    """What a sweep runs and records of ``--params``: ``{"file": path, "values": its params}``,
+    read once. It is also the sweep's resume fingerprint, so a sweep re-run after the file
+    changed (a tuner writes its result to the same path each run) evaluates afresh instead of
+    resuming the old parameters' cells."""
+    import json
+
+    try:
+        with open(path) as f:
+            return {"file": path, "values": json.load(f)["params"]}
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"params: {path} is not a tuning result with params ({e})") from None
+
+
 def load(a):
     """The :class:`dcmjax.robots.Robot` that ``a.robot`` / ``a.mjcf`` name (ValueError naming the key)."""
     from dcmjax.robots import load_robot
@@ -24,7 +38,10 @@ def resolve(a, default_robot="toro"):
     """Fill the namespace's gait / foot / limit options that are ``None`` from the robot (or
     the paper's setting when no robot is named and ``default_robot`` is None), check them,
     and return the Robot (or None). Adds ``a.sole`` and ``a.step_limits`` (max_dx, max_dy,
-    min_width, nominal_width). Every bad value is a ValueError naming its option."""
+    min_width, nominal_width), and reads ``a.params`` (a tuning result's path), where set,
+    once into :func:`params_record`'s record. Every bad value is a ValueError naming its option."""
+    if getattr(a, "params", None) and not isinstance(a.params, dict):
+        a.params = params_record(a.params)
     for key in ("t_ss", "t_ds", "step_length", "com_height", "mass", "k_xi"):
         v = getattr(a, key, None)
         if v is not None and not v > 0:

@@ -55,10 +55,11 @@ def tie_carry(carry, *inputs):
     """``carry`` (a pytree) with zero added to each leaf, a zero that depends on every
     floating leaf of ``inputs`` (0 x the sum of their finite values; bool leaves are or-ed
     with it). The values are unchanged; what changes is that under ``jax.vmap`` every carry
-    leaf varies over the batch, and under ``jax.jvp`` has a tangent, from the first tick
-    wherever any input does. Why: jax's scan batching and jvp rules re-trace the body until
-    they know which carry entries vary, once per widening; a walking MJX rollout's body
-    (about 18 000 equations) was traced three times, about 6 s of a cold sweep."""
+    leaf varies over the batch (and under ``jax.jvp`` has a tangent) from the first tick
+    wherever any input does. Why: jax's scan batching rule re-batches the body until it
+    knows which carry entries vary, once per widening; a walking MJX rollout's body (about
+    18 000 equations) was batched three times, about 3 s of a cold sweep on this project's
+    CPU (the vmapped trace 7.7-9.1 -> 5.0-5.5 s)."""
     leaves = [x for x in jax.tree_util.tree_leaves(inputs)
               if jnp.issubdtype(jnp.result_type(x), jnp.floating)]
     if not leaves:

@@ -1,0 +1,129 @@
+"""The walking controller's tuned parameters (issue 11) and their constraints, by
+reparametrisation: what :mod:`dcmjax.tune_walk` optimises and what ``fig5_polar_sweep
+--params`` applies.
+
+Parameters (``theta``, unconstrained; :func:`to_params` maps them, :func:`from_params`
+inverts):
+
+* ``foot_l``, ``foot_w`` -> the virtual foot's full length / width ``L = L_sole u(.)``,
+  ``W = W_sole u(.)``, ``u = eps + (1 - 2 eps) sigmoid``: strictly inside the robot's real
+  sole for every theta (the virtual foot decides *when* to step);
+* ``k_xi`` -> K_xi in (0.5, 20) 1/s (sigmoid), the DCM tracking gain of eq. (10);
+* ``vel_mix`` -> (0, 1) (sigmoid): how much of the DCM estimate's velocity comes from the
+  root rather than the whole-body CoM. It decided walking at all on TORO (1.0 oscillates,
+  0.0 falls) and it sets how fast a push shows up in xi, i.e. when stepping starts;
+* ``k_rot`` -> the root orientation stiffness, ``exp(.)`` x the robot's default, with the
+  damping ``d_rot`` scaled with it (same damping ratio). It decided the 30 N s forward push
+  on TORO (falls at the default 800, survives at 2500): an upright trunk keeps the
+  ground force the LIP law asks for;
+* ``sw_frac`` -> (0.6, 1.0) (sigmoid): the fraction of T_SS at which the swing reference
+  reaches the adjusted footstep. Earlier lands a moved footstep in time, later swings
+  gentler;
+* optionally ``replan`` -> (0, 1) (sigmoid, :func:`with_replan_leaf`): the walk's
+  re-planning share (``GeneratorParams.replan``), how far the later footsteps follow each
+  adjusted one. It decides whether the step after a recovery step is a catch-up step back
+  onto the old plan, which is what tips toro over at its boundary (``experiments.walk_limits``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import jax
+import jax.numpy as jnp
+
+K_MIN, K_MAX = 0.5, 20.0
+SW_MIN, SW_MAX = 0.6, 1.0
+_EPS = 1e-6
+NAMES = ("foot_l", "foot_w", "k_xi", "vel_mix", "k_rot", "sw_frac")
+
+
+def _sig(x):
+    return jax.nn.sigmoid(x)
+
+
+def _logit(p):
+    return math.log(p / (1.0 - p))
+
+
+def to_params(theta, robot) -> dict:
+    """Constrained parameters (dict of scalars): foot_length, foot_width [m], k_xi [1/s],
+    vel_mix, k_rot [N m/rad], d_rot [N m s/rad], sw_frac."""
+    sole_l, sole_w = robot.defaults["sole"]
+    u = lambda x: _EPS + (1.0 - 2.0 * _EPS) * _sig(x)
+    c = robot.defaults["controller"]
+    scale = jnp.exp(theta["k_rot"])
+    return {"foot_length": sole_l * u(theta["foot_l"]), "foot_width": sole_w * u(theta["foot_w"]),
+            "k_xi": K_MIN + (K_MAX - K_MIN) * _sig(theta["k_xi"]), "vel_mix": _sig(theta["vel_mix"]),
+            "k_rot": c["k_rot"] * scale, "d_rot": c["d_rot"] * scale,
+            "sw_frac": SW_MIN + (SW_MAX - SW_MIN) * _sig(theta["sw_frac"]),
+            **({"replan": _sig(theta["replan"])} if "replan" in theta else {})}
+
+
+def with_replan_leaf(theta: dict, replan0: float) -> dict:
+    """``theta`` with the re-planning share as a tuned leaf, started at ``replan0`` in (0, 1):
+    ``replan = sigmoid(theta["replan"])``, the walk's ``GeneratorParams.replan`` (how much
+    of each footstep adjustment the later footsteps follow; 0 is the paper's walk)."""
+    if not 0.0 < replan0 < 1.0:
+        raise ValueError(f"tune_replan: the start of the tuned re-planning share must lie in (0, 1), got {replan0}")
+    return {**theta, "replan": _logit(replan0)}
+
+
+def from_params(robot, foot_length=None, foot_width=None, k_xi=None, vel_mix=0.5, k_rot=None, sw_frac=0.85,
+                **_ignored) -> dict:
+    """theta for the given constrained values (default: the robot's defaults)."""
+    df = robot.defaults
+    sole_l, sole_w = df["sole"]
+    foot_length = df["virtual_foot"][0] if foot_length is None else foot_length
+    foot_width = df["virtual_foot"][1] if foot_width is None else foot_width
+    k_xi = df["k_xi"] if k_xi is None else k_xi
+    k_rot = df["controller"]["k_rot"] if k_rot is None else k_rot
+    for name, v, lo, hi in (("foot_length", foot_length, 0, sole_l), ("foot_width", foot_width, 0, sole_w),
+                            ("k_xi", k_xi, K_MIN, K_MAX), ("vel_mix", vel_mix, 0, 1), ("sw_frac", sw_frac, SW_MIN, SW_MAX)):
+        if not lo < v < hi:
+            raise ValueError(f"{name}: must lie in ({lo}, {hi}), got {v}")
+    un = lambda r: (r - _EPS) / (1.0 - 2.0 * _EPS)
+    return {"foot_l": _logit(un(foot_length / sole_l)), "foot_w": _logit(un(foot_width / sole_w)),
+            "k_xi": _logit((k_xi - K_MIN) / (K_MAX - K_MIN)), "vel_mix": _logit(vel_mix),
+            "k_rot": math.log(k_rot / df["controller"]["k_rot"]), "sw_frac": _logit((sw_frac - SW_MIN) / (SW_MAX - SW_MIN))}
+
+
+def export_params(theta, robot) -> dict:
+    """JSON-ready constrained parameters (what ``fig5_polar_sweep --params`` reads)."""
+    return {k: float(v) for k, v in to_params(theta, robot).items()}
+
+
+def apply_params(base, p: dict):
+    """A TscParams with the constrained parameters ``p`` (traced or not) applied (and the
+    walk's ``replan`` where ``p`` carries it). A new
+    ``vel_mix`` is also the stepping law's where ``base`` leaves ``step_vel_mix`` unset (None);
+    a robot file's own ``step_vel_mix`` (the G1's 0) stays."""
+    from .gait import FootShape
+
+    gen = base.gen._replace(foot=FootShape.rectangle(p["foot_length"], p["foot_width"]), k_xi=p["k_xi"] * jnp.ones(3))
+    if "replan" in p:  # tuned on a re-planning walk (``WalkTuneConfig.replan``)
+        gen = gen._replace(replan=p["replan"])
+    fields = {k: p[k] for k in ("vel_mix", "step_vel_mix", "k_rot", "d_rot", "sw_frac") if k in p}
+    return base._replace(gen=gen, **fields)
+
+
+def load_params_for(path, robot, field: str = "params") -> dict:
+    """The ``params`` of a tuning result (``experiments.tune``, either backend) checked
+    against ``robot``: ValueError naming ``field`` where the file lacks them or the virtual
+    foot (full length x width [m]) does not fit strictly inside the robot's sole. ``path``
+    may also be what a sweep's results record of its ``--params`` (``{"file", "values"}``):
+    then the recorded values are the ones checked and returned."""
+    try:
+        if isinstance(path, dict):
+            p, path = path["values"], path.get("file", "the recorded params")
+        else:
+            p = json.load(open(path))["params"]
+        length, width = float(p["foot_length"]), float(p["foot_width"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ValueError(f"{field}: {path} is not a tuning result with params.foot_length/foot_width ({e})") from None
+    sole = robot.defaults["sole"]
+    if not (length < sole[0] and width < sole[1]):
+        raise ValueError(f"{field}: the tuned virtual foot {length:.3f} x {width:.3f} m does not fit inside "
+                         f"{robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m ({path})")
+    return p
