@@ -77,7 +77,8 @@ class ShardedBatch:
     """What :func:`shard_batch` returns. ``self(*args)`` gives the outputs of ``fn``
     for the real batch; :meth:`padded` also returns the padded, still sharded outputs."""
 
-    def __init__(self, fn: Callable, mesh: Mesh, in_axes: Sequence):
+    def __init__(self, fn: Callable, mesh: Mesh, in_axes: Sequence, export_key: str | None = None,
+                 name: str = "batch"):
         if any(a not in (0, None) for a in in_axes):
             raise ValueError(f"in_axes: each must be 0 (batched) or None (broadcast), got {in_axes}")
         self.fn, self.mesh, self.in_axes = fn, mesh, tuple(in_axes)
@@ -86,8 +87,11 @@ class ShardedBatch:
         self.replicated = NamedSharding(mesh, P())
         shardings = tuple(self.batched if a == 0 else self.replicated for a in self.in_axes)
         # the jitted function over arguments already placed (batched ones a multiple of
-        # n_devices long, laid out ``self.batched``; the rest ``self.replicated``)
-        self.jitted = jax.jit(fn, in_shardings=shardings, out_shardings=self.batched)
+        # n_devices long, laid out ``self.batched``; the rest ``self.replicated``); with an
+        # ``export_key`` its programs are kept on disk (dcmjax.aot: a warm run skips the trace)
+        from .aot import ExportedJit
+
+        self.jitted = ExportedJit(fn, shardings, self.batched, export_key, name)
         # callers may run pieces of a batch from several threads (a CPU sweep does): the first
         # call of each batch size traces and compiles under a lock, so it happens once
         self._compiled_sizes: set = set()
@@ -129,13 +133,17 @@ class ShardedBatch:
         return jax.tree_util.tree_map(lambda a: a[:k], out)
 
 
-def shard_batch(fn: Callable, mesh: Mesh | None = None, in_axes: Sequence = (0,)) -> ShardedBatch:
+def shard_batch(fn: Callable, mesh: Mesh | None = None, in_axes: Sequence = (0,), export_key: str | None = None,
+                name: str = "batch") -> ShardedBatch:
     """Jit ``fn`` (already vmapped over the leading axis of the arguments whose
     ``in_axes`` entry is 0; ``None`` marks broadcast arguments, e.g. parameters) with
     the batched arguments and all outputs sharded over ``mesh`` (default
     :func:`batch_mesh`) along axis ``"batch"`` and the rest replicated. Batches of any
-    size work: they are padded to a multiple of the device count and cut back."""
-    return ShardedBatch(fn, batch_mesh() if mesh is None else mesh, in_axes)
+    size work: they are padded to a multiple of the device count and cut back.
+    ``export_key``: the digest of everything ``fn`` closes over; with it, the compiled
+    programs are exported to disk under ``name`` and read back by later runs
+    (:class:`dcmjax.aot.ExportedJit`)."""
+    return ShardedBatch(fn, batch_mesh() if mesh is None else mesh, in_axes, export_key, name)
 
 
 # ----------------------------------------------------------------- several hosts

@@ -22,6 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from experiments.robot_args import resolve
+from experiments.startup import start_device
 
 
 def parse(argv=None):
@@ -193,6 +194,8 @@ def make_backend(a, robot, push_times=None):
 
 def main(argv=None):
     a = parse(argv)
+    enable_compilation_cache()  # before jax's first compilation (and dcmjax's import)
+    start_device(with_mujoco=a.backend == "mjx")
     from dcmjax.sweep import run_sweep, write_results
 
     strategies = tuple(s.strip() for s in a.strategies.split(",") if s.strip())
@@ -207,7 +210,6 @@ def main(argv=None):
     except ValueError as e:
         sys.exit(f"error: {e}")
     t0 = time.perf_counter()
-    enable_compilation_cache()
     try:
         timing_limits_from_args(a)
         if TIMING in strategies and not getattr(backend_class(a), "supports_timing", False):

@@ -30,6 +30,7 @@ import numpy as np
 from experiments.fig5_polar_sweep import (TimedBackend, build_parser, enable_compilation_cache, make_backend,
                                           sweep_config)
 from experiments.robot_args import resolve
+from experiments.startup import start_device
 
 
 def parse(argv=None):
@@ -59,6 +60,8 @@ def push_times_of(a) -> list:
 
 def main(argv=None):
     a = parse(argv)
+    enable_compilation_cache()  # before jax's first compilation (and dcmjax's import)
+    start_device(with_mujoco=a.backend == "mjx")
     from dcmjax.sweep import run_sweep
 
     strategies = tuple(s.strip() for s in a.strategies.split(",") if s.strip())
@@ -71,7 +74,6 @@ def main(argv=None):
             raise ValueError("mjx_standing: the phase map pushes the walking robot")
         a.push_time = times[0]
         t0 = time.perf_counter()
-        enable_compilation_cache()
         backend = make_backend(a, robot, push_times=times)
     except ValueError as e:
         sys.exit(f"error: {e}")

@@ -86,6 +86,18 @@ class Robot:
     def sha256(self) -> str:
         return self.file.sha256
 
+    def digest(self) -> str:
+        """sha256 of everything a rollout reads from the robot: its files, the MJX model's
+        values and every index, limit, gain and default (the key of its exported programs,
+        :mod:`dcmjax.aot`)."""
+        import json
+
+        from ..aot import value_digest
+
+        rest = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name not in ("mj", "mx", "file",
+                                                                                                  "defaults")}
+        return value_digest(self.sha256, json.dumps(self.defaults, sort_keys=True, default=repr), self.mx, rest)
+
     def describe(self) -> dict:
         """Name, files, hash: what an experiment's output records about the robot."""
         return {"name": self.name, "robot_file": self.file.path, "mjcf": self.file.mjcf, "sha256": self.sha256,

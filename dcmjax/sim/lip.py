@@ -341,17 +341,24 @@ class LipSweepBackend:
         self.dtype = dtype
         self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)
         no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
-        _, self.state0 = jax.jit(lambda p: lip_rollout(p, self.feet, no_push, self.k0))(self.params)
-        from .. import shard
-
         import functools
 
+        from .. import shard
+        from ..aot import cached_jit, value_digest
+
+        prefix = cached_jit(lambda p, feet, push: lip_rollout(p, feet, push, self.k0)[1],
+                            value_digest(self.k0), "lip-prefix")
+        self.state0 = prefix(self.params, self.feet, no_push)
+
         axes = (None, 0, 0, 0, 0)
-        self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes)
         # the timing strategy's rollout: the same prefix (nothing re-timed before the push)
         self.state0_timed = timed_state(self.state0)
+        # what _one closes over (baked into its program): the key of its exported programs
+        key = value_digest(self.feet, self.state0_timed, (self.k0, self.n_ticks, self.settle, self.duration))
+        self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,
+                                      name="lip")
         self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes), mesh,
-                                            in_axes=axes)
+                                            in_axes=axes, export_key=key, name="lip-timed")
         self.stance = np.asarray(feet[push_step])
         # pieces side by side from threads where the devices leave cores idle (one device per
         # core, as the CLIs set up, already runs a piece on every core)

@@ -40,6 +40,7 @@ class MjxWalkSweepBackend:
                  step_length: float | None = None, params=None, one_shape: bool = False, push_times=None,
                  timing_limits=None, **tsc):
         from .. import shard
+        from ..aot import value_digest
         from ..robots import load_robot
         from . import mjx_walk_tsc as W
 
@@ -65,9 +66,11 @@ class MjxWalkSweepBackend:
         self.chunk = int(chunk)
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
-        self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0, 0))
+        # what _one closes over (baked into its program): the key of its exported programs
+        key = value_digest(self.h.digest(), self.params, self.feet, self.d0, (self.n_ticks, self.duration))
+        self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0, 0), export_key=key, name="mjx-walk")
         self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True)), mesh,
-                                            in_axes=(0, 0, 0, 0))
+                                            in_axes=(0, 0, 0, 0), export_key=key, name="mjx-walk-timed")
         self._W = W
 
     def _one(self, strategy, direction, impulse, t_push, timed=False):

@@ -1,0 +1,213 @@
+"""Batched rollouts kept on disk as exported programs (``jax.export``), so that a warm run
+skips Python's trace and lowering.
+
+JAX's persistent compilation cache keys a compiled program by its lowered HLO, so even a
+warm run first traces the rollout in Python and lowers it: for the walking MJX humanoid
+(about 18 000 equations a tick) that is about 6 s of every sweep's start on this project's
+CPU, 7.7 s of a warm GPU sweep's first call; for the LIP about 0.8 s of a 4 s GPU sweep.
+:class:`ExportedJit` is ``jax.jit(fn, in_shardings, out_shardings)`` that, for each set of
+argument shapes, looks for the program in ``export_dir()/<key>.jax`` (StableHLO with its
+shardings, ``Exported.serialize``) and calls that instead; after a miss it exports the
+function, writes the file and calls the same exported program, so a cold run and a warm
+run run the same program. XLA's compilation of it still goes through the persistent
+compilation cache.
+
+**What the key covers** (sha256): this format, the caller's ``name`` and ``key`` (the
+digest of every value the function closes over: it is baked into the program), the
+source of the ``dcmjax`` package (every ``.py``, ``.xml`` and ``.toml`` file in it) and
+the versions of jax, jaxlib, numpy and mujoco, the platform and the kind and number of
+devices, and the arguments' tree, shapes, dtypes and shardings. Values passed as
+arguments are not in the key. A caller that closes over an array must put it in ``key``
+(:func:`value_digest`); one that forgets it would reuse a program made for another value.
+
+``DCMJAX_EXPORT_CACHE``: the directory (``""`` turns the cache off); default
+``exported/`` in jax's compilation cache directory when that is set, else off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import pickle
+import re
+import tempfile
+import threading
+
+import jax
+import numpy as np
+
+FORMAT = "dcmjax-export-1"
+_SOURCE_DIGEST: str | None = None
+
+
+def export_dir() -> str | None:
+    """Where exported programs are kept, or None (not kept)."""
+    env = os.environ.get("DCMJAX_EXPORT_CACHE")
+    if env is not None:
+        return env or None
+    base = jax.config.jax_compilation_cache_dir
+    return os.path.join(base, "exported") if base else None
+
+
+def _versions() -> str:
+    from importlib import metadata
+
+    out = []
+    for pkg in ("jax", "jaxlib", "numpy", "mujoco", "mujoco-mjx"):
+        try:
+            out.append(f"{pkg}={metadata.version(pkg)}")
+        except metadata.PackageNotFoundError:
+            out.append(f"{pkg}=none")
+    return ";".join(out)
+
+
+def source_digest() -> str:
+    """sha256 of the dcmjax package's source and model files and the library versions
+    (computed once per process)."""
+    global _SOURCE_DIGEST
+    if _SOURCE_DIGEST is None:
+        root = os.path.dirname(os.path.abspath(__file__))
+        h = hashlib.sha256(_versions().encode())
+        paths = []
+        for d, dirs, files in os.walk(root):
+            dirs[:] = sorted(x for x in dirs if x != "__pycache__")
+            paths += [os.path.join(d, f) for f in files if f.endswith((".py", ".xml", ".toml"))]
+        for p in sorted(paths):
+            h.update(os.path.relpath(p, root).encode() + b"\0")
+            with open(p, "rb") as f:
+                h.update(f.read() + b"\0")
+        _SOURCE_DIGEST = h.hexdigest()
+    return _SOURCE_DIGEST
+
+
+def _no_addresses(text: str) -> str:
+    """``text`` without memory addresses (``0x7f...``: a tree's static data may hold objects
+    whose repr shows one, which differs from process to process)."""
+    return re.sub(r"0x[0-9a-fA-F]+", "0x", text)
+
+
+def value_digest(*trees) -> str:
+    """sha256 of pytrees' structure and every leaf's dtype, shape and bytes (device
+    arrays are copied to the host). Non-array leaves hash by ``repr``; memory addresses in
+    reprs are left out, so the digest is the same in every process."""
+    h = hashlib.sha256()
+    for tree in trees:
+        leaves, treedef = jax.tree_util.tree_flatten(tree)
+        h.update(_no_addresses(str(treedef)).encode())
+        for leaf in leaves:
+            try:
+                a = np.asarray(leaf)
+            except Exception:  # noqa: BLE001 (an object without an array form)
+                a = None
+            if a is None or a.dtype == object:
+                h.update(b"repr:" + _no_addresses(repr(leaf)).encode())
+            else:
+                h.update(f"{a.dtype.str}{a.shape}".encode() + np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def serialization_available() -> bool:
+    """``jax.export``'s serialization needs the ``flatbuffers`` package (a dependency of
+    dcmjax; without it nothing is kept on disk)."""
+    try:
+        import flatbuffers  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _write_atomic(path: str, data: bytes) -> None:
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class ExportedJit:
+    """``jax.jit(fn, in_shardings=..., out_shardings=...)`` whose program for each set of
+    argument shapes is exported to disk and read back by later runs (module docstring).
+
+    ``in_shardings``: one sharding per positional argument (applied to all its leaves), or
+    one for every argument; ``out_shardings``: one sharding for every output leaf. ``key``: digest of what ``fn``
+    closes over (None: never kept on disk, a plain jit). ``self.hits`` / ``self.misses``
+    count the programs read from disk / exported in this process.
+    """
+
+    def __init__(self, fn, in_shardings, out_shardings, key: str | None, name: str):
+        one = isinstance(in_shardings, jax.sharding.Sharding)
+        self.fn, self.in_shardings, self.out_shardings = fn, in_shardings if one else tuple(in_shardings), out_shardings
+        self.key, self.name = key, name
+        self.plain = jax.jit(fn, in_shardings=self.in_shardings, out_shardings=out_shardings)
+        self._programs: dict = {}
+        self._lock = threading.Lock()
+        self.hits = self.misses = 0
+
+    def __call__(self, *args):
+        directory = export_dir()
+        if self.key is None or directory is None or not serialization_available():
+            return self.plain(*args)
+        leaves, in_tree = jax.tree_util.tree_flatten(args)
+        leaf_shardings = self._leaf_shardings(args)
+        sig = (in_tree, tuple((np.shape(x), str(getattr(x, "dtype", None) or np.asarray(x).dtype), str(s))
+                              for x, s in zip(leaves, leaf_shardings)))
+        with self._lock:
+            if sig not in self._programs:
+                self._programs[sig] = self._load_or_export(directory, args, leaves, in_tree, leaf_shardings, sig)
+        call, out_tree = self._programs[sig]
+        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+
+    def _leaf_shardings(self, args):
+        if isinstance(self.in_shardings, jax.sharding.Sharding):
+            return [self.in_shardings] * len(jax.tree_util.tree_leaves(args))
+        return [s for a, s in zip(args, self.in_shardings) for _ in jax.tree_util.tree_leaves(a)]
+
+    def _path(self, directory, sig) -> str:
+        devices = sorted(self.out_shardings.device_set, key=lambda d: d.id)
+        h = hashlib.sha256()
+        for part in (FORMAT, self.name, self.key, source_digest(), jax.default_backend(),
+                     ",".join(d.device_kind for d in devices), str(len(devices)), repr(sig),
+                     str(jax.config.jax_enable_x64)):
+            h.update(str(part).encode() + b"\0")
+        return os.path.join(directory, f"{self.name}-{h.hexdigest()[:32]}.jax")
+
+    def _load_or_export(self, directory, args, leaves, in_tree, leaf_shardings, sig):
+        from jax import export
+
+        path = self._path(directory, sig)
+        exp = out_tree = None
+        if os.path.exists(path):
+            try:
+                with open(path, "rb") as f:
+                    out_tree, blob = pickle.load(f)
+                exp = export.deserialize(bytearray(blob))
+                self.hits += 1
+            except Exception:  # noqa: BLE001 (a truncated or foreign file: export afresh)
+                exp = None
+        if exp is None:
+            holder = {}
+
+            def flat(*xs):
+                out = self.fn(*jax.tree_util.tree_unflatten(in_tree, xs))
+                ys, holder["tree"] = jax.tree_util.tree_flatten(out)
+                return ys
+
+            jitted = jax.jit(flat, in_shardings=tuple(leaf_shardings), out_shardings=self.out_shardings)
+            exp = export.export(jitted)(*leaves)
+            out_tree = holder["tree"]
+            _write_atomic(path, pickle.dumps((out_tree, bytes(exp.serialize()))))
+            self.misses += 1
+        call = jax.jit(exp.call, in_shardings=tuple(leaf_shardings), out_shardings=self.out_shardings)
+        return call, out_tree
+
+
+def cached_jit(fn, key: str | None, name: str, device=None) -> ExportedJit:
+    """:class:`ExportedJit` of ``fn`` on one device (default: this process's first), every
+    argument and output placed there."""
+    sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0] if device is None else device)
+    return ExportedJit(fn, sharding, sharding, key, name)

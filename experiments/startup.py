@@ -1,0 +1,27 @@
+"""Process start of the sweep CLIs: the accelerator's runtime starts in a thread while this
+thread imports MuJoCo.
+
+On a GPU, starting CUDA (the PJRT client and the device's first allocation) takes 1-3 s,
+and importing ``mujoco.mjx`` (which imports trimesh and scipy) another 1.5-2 s; the two do
+not need each other. Measured on one H100 (2026-12-21, ``.gpu/gil.py`` pattern: import jax,
+then both): 2.66 s one after the other, 1.73 s side by side. dcmjax creates arrays when it
+is imported, so this runs before the first ``import dcmjax``; the compilation cache must be
+configured first (jax reads that setting at its first compilation)."""
+
+from __future__ import annotations
+
+import threading
+
+
+def start_device(with_mujoco: bool) -> threading.Thread:
+    """Start the default backend in a daemon thread (no compilation: one small
+    ``device_put``); import ``mujoco.mjx`` here meanwhile when ``with_mujoco``. Returns the
+    thread (callers need not join it: jax serialises backend start-up under its lock)."""
+    import jax
+    import numpy as np
+
+    th = threading.Thread(target=lambda: jax.device_put(np.zeros(())).block_until_ready(), daemon=True)
+    th.start()
+    if with_mujoco:
+        from mujoco import mjx  # noqa: F401
+    return th
