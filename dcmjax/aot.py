@@ -211,3 +211,30 @@ def cached_jit(fn, key: str | None, name: str, device=None) -> ExportedJit:
     argument and output placed there."""
     sharding = jax.sharding.SingleDeviceSharding(jax.local_devices()[0] if device is None else device)
     return ExportedJit(fn, sharding, sharding, key, name)
+
+
+def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
+    """``fn(*args)`` (a pytree of arrays), kept on disk in :func:`export_dir` and read back by
+    a later run with the same key: ``key`` (the digest of what ``fn`` closes over), the values
+    of ``args``, the dcmjax source, the library versions and the platform. For a small result
+    that costs a program's load and run to make (the LIP sweep's push-free walk prefix: about
+    0.5 s of a warm sweep's set-up). ``host``: the result read back stays NumPy arrays
+    (default: put on the default device). Without a directory, just ``fn(*args)``."""
+    directory = export_dir()
+    if directory is None:
+        return fn(*args)
+    h = hashlib.sha256()
+    for part in (FORMAT, name, key, source_digest(), jax.default_backend(), value_digest(*args)):
+        h.update(str(part).encode() + b"\0")
+    path = os.path.join(directory, f"{name}-{h.hexdigest()[:32]}.pkl")
+    if os.path.exists(path):
+        try:
+            with open(path, "rb") as f:
+                tree, leaves = pickle.load(f)
+            return jax.tree_util.tree_unflatten(tree, leaves if host else [jax.numpy.asarray(x) for x in leaves])
+        except Exception:  # noqa: BLE001 (a truncated or foreign file: compute afresh)
+            pass
+    out = fn(*args)
+    leaves, tree = jax.tree_util.tree_flatten(out)
+    _write_atomic(path, pickle.dumps((tree, [np.asarray(x) for x in leaves])))
+    return out

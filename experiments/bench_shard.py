@@ -51,9 +51,10 @@ def make_runner(backend: str, settle: float, batch: int):
 
     b = MjxWalkSweepBackend(settle=settle, chunk=batch)
     dtype = b.d0.qpos.dtype
-    args = tuple(np.asarray(a, dtype) for a in (rng.integers(0, 2, batch), dirs, rng.uniform(0, 40, batch),
-                                                 np.full(batch, b.t_push)))
-    return (lambda mesh: shard.shard_batch(jax.vmap(b._one), mesh, in_axes=(0, 0, 0, 0))), args
+    args = (b.params, *(np.asarray(a, dtype) for a in (rng.integers(0, 2, batch), dirs, rng.uniform(0, 40, batch),
+                                                       np.full(batch, b.t_push))))
+    axes = (None, 0, 0, 0, 0)
+    return (lambda mesh: shard.shard_batch(jax.vmap(b._one, in_axes=axes), mesh, in_axes=axes)), args
 
 
 def main(argv=None):

@@ -54,6 +54,10 @@ def build_parser(doc=__doc__):
     ap.add_argument("--one-shape", action=argparse.BooleanOptionalAction, default=None,
                     help="pad every batch to --chunk, so one compilation serves the sweep (GPU default; "
                          "--chunk then defaults to the coarse grid's size)")
+    ap.add_argument("--deterministic", action="store_true",
+                    help="XLA's deterministic GPU ops (--xla_gpu_deterministic_ops): the same cells in every run "
+                         "of the same program on the same card; the MJX rollouts run at about half the rate "
+                         "(measured on an H200: 64 vs 115 rollouts/s)")
     ap.add_argument("--pad-batches", action="store_true",
                     help="pad each batch up to one power of two (the GPU default) instead of cutting it into several")
     ap.add_argument("--settle", type=float, default=3.0, help="simulated time after the push start [s]")
@@ -195,7 +199,7 @@ def make_backend(a, robot, push_times=None):
 def main(argv=None):
     a = parse(argv)
     enable_compilation_cache()  # before jax's first compilation (and dcmjax's import)
-    start_device(with_mujoco=a.backend == "mjx")
+    start_device(with_mujoco=a.backend == "mjx", deterministic=a.deterministic)
     from dcmjax.sweep import run_sweep, write_results
 
     strategies = tuple(s.strip() for s in a.strategies.split(",") if s.strip())
@@ -228,15 +232,14 @@ def main(argv=None):
              if k not in ("out", "no_progress", "chunk", "coarse_group", "pad_batches", "robot", "mjcf", "refine",
                           "one_shape")}
     extra = {k: list(v) if isinstance(v, tuple) else v for k, v in extra.items()}
-    if a.replan is None:  # unset: the fingerprint of the sweeps made before the option existed
-        extra.pop("replan")
+    drop_unset_options(extra, a)
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
     # the LIP capturability bounds (a walking robot pushed in single support) are many small
     # eager ops: computed in a thread while the sweep's rollouts run on the device(s)
     with ThreadPoolExecutor(1) as pool:
-        bounds = pool.submit(sweep_bounds, a, cfg.directions_deg(), TIMING in strategies)
+        bounds = pool.submit(cached_bounds, a, cfg.directions_deg(), TIMING in strategies)
         pool.submit(preload_plotting)  # after the bounds, while the rollouts still run
         res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
         bound, bound_timing = bounds.result()
@@ -319,6 +322,26 @@ def preload_plotting():
     import matplotlib.backends.backend_agg  # noqa: F401
     import matplotlib.figure  # noqa: F401
     import matplotlib.projections.polar  # noqa: F401
+
+
+def drop_unset_options(extra: dict, a) -> None:
+    """Leave options out of a sweep's fingerprint where they are unset (``--replan``) or off
+    (``--deterministic``): results made before an option existed keep resuming."""
+    if a.replan is None:
+        extra.pop("replan", None)
+    if not getattr(a, "deterministic", False):
+        extra.pop("deterministic", None)
+
+
+def cached_bounds(a, directions_deg, with_timing: bool):
+    """:func:`sweep_bounds`, kept on disk with the exported rollouts (``dcmjax.aot``) and
+    keyed by every option: a warm sweep reads them instead of running their many small
+    operations beside its first call."""
+    from dcmjax.aot import cached_result, value_digest
+
+    options = repr(sorted((k, v) for k, v in vars(a).items() if k not in ("out", "no_progress")))
+    return cached_result(lambda d, w: sweep_bounds(a, d, bool(w)), (np.asarray(directions_deg, float), with_timing),
+                         value_digest(options), "bounds", host=True)
 
 
 def sweep_bounds(a, directions_deg, with_timing: bool):

@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from experiments.fig5_polar_sweep import (TimedBackend, build_parser, enable_compilation_cache, make_backend,
-                                          sweep_config)
+from experiments.fig5_polar_sweep import (TimedBackend, build_parser, drop_unset_options, enable_compilation_cache,
+                                          make_backend, sweep_config)
 from experiments.robot_args import resolve
 from experiments.startup import start_device
 
@@ -61,7 +61,7 @@ def push_times_of(a) -> list:
 def main(argv=None):
     a = parse(argv)
     enable_compilation_cache()  # before jax's first compilation (and dcmjax's import)
-    start_device(with_mujoco=a.backend == "mjx")
+    start_device(with_mujoco=a.backend == "mjx", deterministic=a.deterministic)
     from dcmjax.sweep import run_sweep
 
     strategies = tuple(s.strip() for s in a.strategies.split(",") if s.strip())
@@ -87,8 +87,7 @@ def main(argv=None):
                           "one_shape", "push_time", "push_times", "phases", "push_times_list")}
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     extra["push_times_s"] = times
-    if a.replan is None:  # unset: the fingerprint of the maps made before the option existed
-        extra.pop("replan")
+    drop_unset_options(extra, a)
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
     res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra}, push_times=times)

@@ -10,13 +10,20 @@ configured first (jax reads that setting at its first compilation)."""
 
 from __future__ import annotations
 
+import os
 import threading
 
 
-def start_device(with_mujoco: bool) -> threading.Thread:
+def start_device(with_mujoco: bool, deterministic: bool = False) -> threading.Thread:
     """Start the default backend in a daemon thread (no compilation: one small
     ``device_put``); import ``mujoco.mjx`` here meanwhile when ``with_mujoco``. Returns the
-    thread (callers need not join it: jax serialises backend start-up under its lock)."""
+    thread (callers need not join it: jax serialises backend start-up under its lock).
+    ``deterministic``: add ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS`` first (XLA
+    reads them when the backend starts)."""
+    if deterministic:
+        flag = "--xla_gpu_deterministic_ops=true"
+        if flag not in os.environ.get("XLA_FLAGS", ""):
+            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
     import jax
     import numpy as np
 

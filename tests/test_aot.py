@@ -157,3 +157,53 @@ def test_the_walking_backends_key_is_the_same_in_every_process():
             for _ in range(2)]
     assert all(o.returncode == 0 for o in outs), outs[0].stderr[-2000:]
     assert outs[0].stdout.split()[-2:] == outs[1].stdout.split()[-2:]
+
+
+def test_a_cached_result_is_read_back_only_for_the_same_arguments(export_dir):
+    calls = []
+
+    def fn(x, y):
+        calls.append(1)
+        return {"s": x + y, "flag": x > 0}
+
+    x, y = jnp.arange(3.0), jnp.ones(3)
+    a = aot.cached_result(fn, (x, y), "k", "r")
+    b = aot.cached_result(fn, (x, y), "k", "r")
+    assert len(calls) == 1
+    _same(a, b)
+    assert b["flag"].dtype == jnp.bool_
+    c = aot.cached_result(fn, (x, y + 1.0), "k", "r")  # other argument values: computed
+    assert len(calls) == 2
+    np.testing.assert_array_equal(np.asarray(c["s"]), np.arange(3.0) + 2.0)
+    aot.cached_result(fn, (x, y), "other", "r")  # another key
+    assert len(calls) == 3
+
+
+def test_a_host_result_comes_back_as_numpy_and_none_stays_none(export_dir):
+    fn = lambda d: (np.cos(np.asarray(d)), None)
+    first = aot.cached_result(fn, (np.arange(4.0),), "b", "bounds", host=True)
+    again = aot.cached_result(lambda d: 1 / 0, (np.arange(4.0),), "b", "bounds", host=True)  # never called
+    assert isinstance(again[0], np.ndarray) and again[1] is None
+    np.testing.assert_array_equal(first[0], again[0])
+
+
+def test_deterministic_start_adds_xla_flag_once(monkeypatch):
+    from experiments.startup import start_device
+
+    monkeypatch.setenv("XLA_FLAGS", "--xla_foo=1")
+    for _ in range(2):
+        start_device(with_mujoco=False, deterministic=True).join()
+    assert os.environ["XLA_FLAGS"] == "--xla_foo=1 --xla_gpu_deterministic_ops=true"
+
+
+def test_unset_options_stay_out_of_the_fingerprint():
+    from types import SimpleNamespace
+
+    from experiments.fig5_polar_sweep import drop_unset_options
+
+    extra = {"replan": None, "deterministic": False, "directions": 24}
+    drop_unset_options(extra, SimpleNamespace(replan=None, deterministic=False))
+    assert extra == {"directions": 24}
+    extra = {"replan": 0.5, "deterministic": True}
+    drop_unset_options(extra, SimpleNamespace(replan=0.5, deterministic=True))
+    assert extra == {"replan": 0.5, "deterministic": True}

@@ -24,6 +24,26 @@ def test_short_walk_does_not_fall_and_huge_push_does(walker):
     assert not r["recovered"][3] and np.isfinite(r["t_fall"][3])  # 300 N s sideways: a fall
 
 
+def test_one_compiled_program_serves_other_parameters(walker):
+    """The parameters are an argument of the sweep's program, not constants baked into it:
+    another parameter set (here a re-planning walk, as --replan or a tuner's --params give)
+    reuses the compiled program, and what it computes is that set's walk."""
+    cols = (np.array([1.0, 1.0]), np.deg2rad([0.0, 180.0]), np.array([25.0, 25.0]))
+    base = walker.params
+    plain = walker.evaluate(*cols)
+    n_programs = walker._run.jitted.plain._cache_size()
+    try:
+        walker.params = base._replace(gen=base.gen._replace(replan=1.0))
+        replanned = walker.evaluate(*cols)
+    finally:
+        walker.params = base
+    assert walker._run.jitted.plain._cache_size() == n_programs
+    assert replanned["max_footstep_change"][1] > 0.01
+    assert not np.allclose(replanned["max_xi_error"], plain["max_xi_error"])  # the re-planned walk ran
+    again = walker.evaluate(*cols)
+    np.testing.assert_array_equal(again["max_xi_error"], plain["max_xi_error"])
+
+
 def test_backend_runs_the_timing_strategy_apart(walker):
     """Strategy column 2 (ankle+step+timing) runs the timed rollout; columns 0 and 1 the
     plain one, and a mixed batch reports the re-timing (``ss_change``) of each cell."""

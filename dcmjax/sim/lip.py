@@ -29,6 +29,7 @@ freezes (its state stops changing, so nothing non-finite propagates).
 
 from __future__ import annotations
 
+import functools
 import os
 from typing import NamedTuple
 
@@ -36,7 +37,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import polygon
+from .. import polygon, shard
+from ..aot import cached_jit, cached_result, value_digest
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
@@ -341,14 +343,9 @@ class LipSweepBackend:
         self.dtype = dtype
         self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)
         no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
-        import functools
-
-        from .. import shard
-        from ..aot import cached_jit, value_digest
-
         prefix = cached_jit(lambda p, feet, push: lip_rollout(p, feet, push, self.k0)[1],
                             value_digest(self.k0), "lip-prefix")
-        self.state0 = prefix(self.params, self.feet, no_push)
+        self.state0 = cached_result(prefix, (self.params, self.feet, no_push), value_digest(self.k0), "lip-prefix-state")
 
         axes = (None, 0, 0, 0, 0)
         # the timing strategy's rollout: the same prefix (nothing re-timed before the push)
@@ -376,10 +373,6 @@ class LipSweepBackend:
         """(B,) columns; ``push_times`` [s into the pushed single support] default to
         ``push_time``. Recovered: not fallen within ``settle`` s of the push start (and, as
         for one push time, the DCM error at the end of the run below ``xi_tol``)."""
-        import numpy as np
-
-        from .. import shard
-
         t_abs = np.full(len(directions), self.t_push) if push_times is None else self.t_ss0 + np.asarray(push_times)
         columns = [np.asarray(c, float) for c in (stepping, directions, impulses, t_abs)]
 

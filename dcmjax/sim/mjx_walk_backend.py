@@ -66,20 +66,25 @@ class MjxWalkSweepBackend:
         self.chunk = int(chunk)
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
-        # what _one closes over (baked into its program): the key of its exported programs
-        key = value_digest(self.h.digest(), self.params, self.feet, self.d0, (self.n_ticks, self.duration))
-        self._run = shard.shard_batch(jax.vmap(self._one), mesh, in_axes=(0, 0, 0, 0), export_key=key, name="mjx-walk")
-        self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True)), mesh,
-                                            in_axes=(0, 0, 0, 0), export_key=key, name="mjx-walk-timed")
+        # the parameters are an argument, so one program serves every parameter set (a tuner's
+        # before / after sweeps, --params, --replan); what _one closes over is baked into the
+        # program: the key of its exported programs
+        key = value_digest(self.h.digest(), self.feet, self.d0, (self.n_ticks, self.duration))
+        axes = (None, 0, 0, 0, 0)
+        self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,
+                                      name="mjx-walk")
+        self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes), mesh,
+                                            in_axes=axes, export_key=key, name="mjx-walk-timed")
         self._W = W
 
-    def _one(self, strategy, direction, impulse, t_push, timed=False):
-        """One cell: ``strategy`` v -> stepping = min(v, 1), timing on where v > 1.5."""
+    def _one(self, params, strategy, direction, impulse, t_push, timed=False):
+        """One cell of the walk with ``params`` (:class:`TscParams`): ``strategy`` v ->
+        stepping = min(v, 1), timing on where v > 1.5."""
         dtype = self.d0.qpos.dtype
         v = jnp.asarray(strategy)
-        gen = self.params.gen._replace(stepping=jnp.minimum(v, 1.0) if timed else v,
-                                       timing=jnp.where(v > 1.5, 1.0, 0.0).astype(v.dtype) if timed else 0.0)
-        p = self.params._replace(gen=gen, push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
+        gen = params.gen._replace(stepping=jnp.minimum(v, 1.0) if timed else v,
+                                  timing=jnp.where(v > 1.5, 1.0, 0.0).astype(v.dtype) if timed else 0.0)
+        p = params._replace(gen=gen, push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
         res, _ = self._W.rollout(self.h, p, self.feet, self.n_ticks, self.d0, record=False, timed=timed)
         return res
 
@@ -93,9 +98,11 @@ class MjxWalkSweepBackend:
         feet = np.asarray(self.feet)[None, :, :2]
         t_abs = np.full(len(directions), self.t_push) if push_times is None else self.t_ss0 + np.asarray(push_times)
 
+        params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), self.params)
+
         def run_chunk(run, with_timing, st, di, im, tp, k):
             cast = lambda a: jnp.asarray(a, dtype)
-            r = run(cast(st), cast(di), cast(im), cast(tp))
+            r = run(params, cast(st), cast(di), cast(im), cast(tp))
             change = np.linalg.norm(np.asarray(r.footsteps)[:, :, :2] - feet, axis=-1)
             t_fall = np.asarray(r.t_fall)[:k] - tp[:k]
             out = {"recovered": ~(t_fall < self.settle), "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
