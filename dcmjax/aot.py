@@ -21,7 +21,8 @@ arguments are not in the key. A caller that closes over an array must put it in 
 (:func:`value_digest`); one that forgets it would reuse a program made for another value.
 
 ``DCMJAX_EXPORT_CACHE``: the directory (``""`` turns the cache off); default
-``exported/`` in jax's compilation cache directory when that is set, else off.
+``exported/`` in jax's compilation cache directory when that is set, else off. Files not
+read for :data:`MAX_AGE_DAYS` are deleted when a new one is written (:func:`prune`).
 """
 
 from __future__ import annotations
@@ -116,8 +117,42 @@ def serialization_available() -> bool:
     return True
 
 
+MAX_AGE_DAYS = 30.0  # files not read or written for this long are deleted when a new one is written
+
+
+def prune(directory: str, max_age_days: float = MAX_AGE_DAYS) -> int:
+    """Delete this module's files in ``directory`` that were not read or written for
+    ``max_age_days`` (each read refreshes a file's time): programs of an old source or of
+    settings no longer run. Returns how many were deleted."""
+    import time
+
+    cutoff, n = time.time() - max_age_days * 86400.0, 0
+    try:
+        names = os.listdir(directory)
+    except OSError:
+        return 0
+    for name in names:
+        path = os.path.join(directory, name)
+        if name.endswith((".jax", ".pkl")):
+            try:
+                if os.path.getmtime(path) < cutoff:
+                    os.unlink(path)
+                    n += 1
+            except OSError:  # another process pruned or rewrote it
+                pass
+    return n
+
+
+def _touch(path: str) -> None:
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
 def _write_atomic(path: str, data: bytes) -> None:
     os.makedirs(os.path.dirname(path), exist_ok=True)
+    prune(os.path.dirname(path))
     fd, tmp = tempfile.mkstemp(dir=os.path.dirname(path), prefix=".tmp-")
     try:
         with os.fdopen(fd, "wb") as f:
@@ -187,6 +222,7 @@ class ExportedJit:
                     out_tree, blob = pickle.load(f)
                 exp = export.deserialize(bytearray(blob))
                 self.hits += 1
+                _touch(path)
             except Exception:  # noqa: BLE001 (a truncated or foreign file: export afresh)
                 exp = None
         if exp is None:
@@ -231,6 +267,7 @@ def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
         try:
             with open(path, "rb") as f:
                 tree, leaves = pickle.load(f)
+            _touch(path)
             return jax.tree_util.tree_unflatten(tree, leaves if host else [jax.numpy.asarray(x) for x in leaves])
         except Exception:  # noqa: BLE001 (a truncated or foreign file: compute afresh)
             pass

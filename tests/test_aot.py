@@ -207,3 +207,23 @@ def test_unset_options_stay_out_of_the_fingerprint():
     extra = {"replan": 0.5, "deterministic": True}
     drop_unset_options(extra, SimpleNamespace(replan=0.5, deterministic=True))
     assert extra == {"replan": 0.5, "deterministic": True}
+
+
+def test_files_unread_for_a_month_are_pruned_and_reading_keeps_one(export_dir):
+    import time
+
+    _make(2.0)(*_args())
+    _make(3.0)(*_args())
+    month_ago = time.time() - 40 * 86400
+    for p in export_dir.glob("t-*.jax"):
+        os.utime(p, (month_ago, month_ago))
+    (export_dir / "notes.txt").write_text("not ours")
+    os.utime(export_dir / "notes.txt", (month_ago, month_ago))
+    reader = _make(2.0)
+    reader(*_args())  # a read refreshes the file it reads
+    assert reader.hits == 1
+    _make(4.0)(*_args())  # a write prunes: the 3.0 program, unread for 40 days, goes
+    assert len(list(export_dir.glob("t-*.jax"))) == 2 and (export_dir / "notes.txt").exists()
+    again = _make(3.0)
+    again(*_args())
+    assert again.misses == 1  # it was deleted
