@@ -150,6 +150,15 @@ def _touch(path: str) -> None:
         pass
 
 
+def _file_path(directory: str, name: str, ext: str, *parts) -> str:
+    """``directory/<name>-<sha256 of this format, name, the source digest, the platform and
+    parts>ext``: the one place a file's key is made."""
+    h = hashlib.sha256()
+    for part in (FORMAT, name, source_digest(), jax.default_backend(), *parts):
+        h.update(str(part).encode() + b"\0")
+    return os.path.join(directory, f"{name}-{h.hexdigest()[:32]}{ext}")
+
+
 def _write_atomic(path: str, data: bytes) -> None:
     os.makedirs(os.path.dirname(path), exist_ok=True)
     prune(os.path.dirname(path))
@@ -188,12 +197,11 @@ class ExportedJit:
         if self.key is None or directory is None or not serialization_available():
             return self.plain(*args)
         leaves, in_tree = jax.tree_util.tree_flatten(args)
-        leaf_shardings = self._leaf_shardings(args)
-        sig = (in_tree, tuple((np.shape(x), str(getattr(x, "dtype", None) or np.asarray(x).dtype), str(s))
-                              for x, s in zip(leaves, leaf_shardings)))
+        # the shardings follow from the tree (one per positional argument): not in the in-memory key
+        sig = (in_tree, tuple((np.shape(x), str(getattr(x, "dtype", None) or np.asarray(x).dtype)) for x in leaves))
         with self._lock:
             if sig not in self._programs:
-                self._programs[sig] = self._load_or_export(directory, args, leaves, in_tree, leaf_shardings, sig)
+                self._programs[sig] = self._load_or_export(directory, args, leaves, in_tree, sig)
         call, out_tree = self._programs[sig]
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
@@ -202,19 +210,13 @@ class ExportedJit:
             return [self.in_shardings] * len(jax.tree_util.tree_leaves(args))
         return [s for a, s in zip(args, self.in_shardings) for _ in jax.tree_util.tree_leaves(a)]
 
-    def _path(self, directory, sig) -> str:
-        devices = sorted(self.out_shardings.device_set, key=lambda d: d.id)
-        h = hashlib.sha256()
-        for part in (FORMAT, self.name, self.key, source_digest(), jax.default_backend(),
-                     ",".join(d.device_kind for d in devices), str(len(devices)), repr(sig),
-                     str(jax.config.jax_enable_x64)):
-            h.update(str(part).encode() + b"\0")
-        return os.path.join(directory, f"{self.name}-{h.hexdigest()[:32]}.jax")
-
-    def _load_or_export(self, directory, args, leaves, in_tree, leaf_shardings, sig):
+    def _load_or_export(self, directory, args, leaves, in_tree, sig):
         from jax import export
 
-        path = self._path(directory, sig)
+        leaf_shardings = self._leaf_shardings(args)
+        devices = sorted(self.out_shardings.device_set, key=lambda d: d.id)
+        path = _file_path(directory, self.name, ".jax", self.key, ",".join(d.device_kind for d in devices),
+                          len(devices), repr(sig), [str(x) for x in leaf_shardings], jax.config.jax_enable_x64)
         exp = out_tree = None
         if os.path.exists(path):
             try:
@@ -259,10 +261,7 @@ def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
     directory = export_dir()
     if directory is None:
         return fn(*args)
-    h = hashlib.sha256()
-    for part in (FORMAT, name, key, source_digest(), jax.default_backend(), value_digest(*args)):
-        h.update(str(part).encode() + b"\0")
-    path = os.path.join(directory, f"{name}-{h.hexdigest()[:32]}.pkl")
+    path = _file_path(directory, name, ".pkl", key, value_digest(*args))
     if os.path.exists(path):
         try:
             with open(path, "rb") as f:

@@ -57,6 +57,8 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+from .aot import ExportedJit
+
 AXIS = "batch"
 
 
@@ -89,8 +91,6 @@ class ShardedBatch:
         # the jitted function over arguments already placed (batched ones a multiple of
         # n_devices long, laid out ``self.batched``; the rest ``self.replicated``); with an
         # ``export_key`` its programs are kept on disk (dcmjax.aot: a warm run skips the trace)
-        from .aot import ExportedJit
-
         self.jitted = ExportedJit(fn, shardings, self.batched, export_key, name)
         # callers may run pieces of a batch from several threads (a CPU sweep does): the first
         # call of each batch size traces and compiles under a lock, so it happens once
