@@ -174,12 +174,19 @@ def make_backend(a, robot, push_times=None):
         if a.backend == "mjx" and a.mjx_standing:
             raise ValueError("replan: only on a walking robot (the standing robot has no plan to re-plan)")
     if a.backend == "lip":
-        from dcmjax.sim import LipSweepBackend
+        import jax
 
+        from dcmjax.sim import LipSweepBackend
+        from dcmjax.sim.common import level_piece
+
+        strategies = [s.strip() for s in a.strategies.split(",") if s.strip()]
+        timed = sum(s == TIMING for s in strategies)  # timed cells run in a program of their own
+        cells = a.directions * max(timed, len(strategies) - timed) * len(push_times or [a.push_time])
         return LipSweepBackend(lip_params_from_args(a), step_length=a.step_length, width=a.step_limits[3],
                                push_step=a.push_step, push_time=a.push_time, duration=a.push_duration,
                                settle=a.settle, chunk=a.chunk, split_batches=False if a.pad_batches else None,
-                               one_shape=a.one_shape, push_times=push_times)
+                               one_shape=a.one_shape, push_times=push_times,
+                               piece=level_piece(max(cells, 1), jax.local_device_count()))
     if a.mjx_standing:
         from dcmjax.sim.mjx_humanoid import MjxSweepBackend
 

@@ -170,6 +170,56 @@ def test_lip_pieces_from_threads_give_the_sequential_results(backend):
         np.testing.assert_array_equal(results[1][key], results[3][key], err_msg=key)
 
 
+def test_level_piece_makes_one_level_the_fewest_equal_calls():
+    from hypothesis import given, strategies as st
+
+    from dcmjax.sim.common import level_piece
+
+    assert level_piece(72, 2) == 80 and level_piece(300, 2) == 112 and level_piece(48, 2) == 48
+    assert level_piece(1, 1) == 8
+
+    @given(st.integers(1, 5000), st.integers(1, 8), st.integers(1, 256), st.integers(1, 16))
+    def check(n, devices, per_device, align):
+        piece = level_piece(n, devices, per_device, align)
+        step, cap = align * devices, per_device * devices
+        assert piece % step == 0
+        calls = -(-n // piece)
+        assert calls <= -(-n // cap)  # as few calls as the per-device cap allows
+        assert piece <= -(-cap // step) * step  # within the cap (up to the alignment)
+        assert calls * piece - n < calls * step  # padding: less than one alignment step a call
+
+    check()
+    with pytest.raises(ValueError, match="level_piece"):
+        level_piece(0, 2)
+
+
+def test_lip_pieces_of_another_size_pad_to_one_shape_and_agree(backend):
+    """``piece`` cuts a batch into pieces all padded to that size (one compiled shape), with
+    every cell's outcome as with the default pieces of 64."""
+    n = 100
+    cols = [np.tile([0.0, 1.0], n // 2), np.linspace(0.0, 2 * np.pi, n), np.linspace(0.0, 50.0, n)]
+    saved = backend.split_batches, backend.piece, backend._run
+    shapes = []
+
+    class Spy:
+        n_devices = saved[2].n_devices
+
+        def __call__(self, params, *cols):
+            shapes.append(cols[0].shape[0])
+            return saved[2](params, *cols)
+
+    try:
+        backend.split_batches = True
+        ref = backend.evaluate(*cols)
+        backend.piece, backend._run = 48, Spy()
+        out = backend.evaluate(*cols)
+    finally:
+        backend.split_batches, backend.piece, backend._run = saved
+    assert shapes == [48, 48, 48]  # 48 + 48 + 4 padded to 48
+    for key in ref:
+        np.testing.assert_array_equal(ref[key], out[key], err_msg=key)
+
+
 class _Threshold:
     """A monotone backend: recovers below a per-(strategy, direction) threshold; counts calls."""
 

@@ -133,6 +133,24 @@ def split_pieces(k: int, piece: int) -> list:
     return [piece] * (k // piece) + ([k % piece] if k % piece else [])
 
 
+def level_piece(n_cells: int, n_devices: int = 1, per_device: int = 64, align: int = 8) -> int:
+    """Rollouts per call on a CPU so that one bisection level of a sweep (``n_cells`` probes:
+    directions x strategies x push times) is one call, or a few equal ones of at most
+    ``per_device`` rollouts per device; rounded up to ``align`` x ``n_devices``.
+
+    On a CPU a LIP call costs about a + b x rows per device (measured on 2 cores, 3000 ticks:
+    a = 78 ms of per-call kernel overhead, b = 4.6 ms a rollout), so fixed pieces of 64 ran a
+    level of 72 cells as 64 + 8 padded to 64 (2 calls, 0.52 s) where one call of 80 takes
+    0.26 s. E.g. 72 cells on 2 devices -> 80; 300 -> 3 calls of 112."""
+    if n_cells < 1 or n_devices < 1 or per_device < 1 or align < 1:
+        raise ValueError(f"level_piece: positive counts needed, got n_cells={n_cells}, n_devices={n_devices}, "
+                         f"per_device={per_device}, align={align}")
+    cap = per_device * n_devices
+    calls = -(-n_cells // cap)
+    step = align * n_devices
+    return -(-(-(-n_cells // calls)) // step) * step
+
+
 def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0, workers: int = 1) -> dict:
     """Evaluate a batch of cells ``chunk`` at a time for a sweep backend.
 

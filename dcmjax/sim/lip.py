@@ -298,9 +298,11 @@ class LipSweepBackend:
     from it. Batches are padded to ``chunk`` so one compiled function serves them all.
     Each batch is sharded over ``mesh`` (default: all local devices, see
     :mod:`dcmjax.shard`); pad sizes are rounded up to a multiple of the device count.
-    ``split_batches`` (default: on a CPU) cuts each batch into pieces of 64 rollouts
-    (:func:`dcmjax.sim.common.split_pieces`) instead of padding it up to a power of two, and runs
-    the pieces side by side from threads where the devices leave CPU cores idle; ``one_shape``
+    ``split_batches`` (default: on a CPU) cuts each batch into pieces of ``piece`` rollouts
+    (default 64; :func:`dcmjax.sim.common.split_pieces`), each padded to ``piece`` (one compiled
+    shape), instead of padding it up to a power of two, and runs the pieces side by side from
+    threads where the devices leave CPU cores idle (:func:`dcmjax.sim.common.level_piece` sizes
+    a piece to one bisection level of a sweep: the CLIs pass that); ``one_shape``
     pads every call to ``chunk`` instead (one compilation serves the whole sweep: the GPU plan).
 
     The strategy column ``v`` decodes as stepping = min(v, 1) and step-timing adaptation on
@@ -315,7 +317,7 @@ class LipSweepBackend:
     def __init__(self, params: LipParams | None = None, n_steps: int = 10, step_length: float = 0.15,
                  width: float = 0.2, push_step: int = 3, push_time: float = 0.05, duration: float = 0.1, settle: float = 3.0,
                  chunk: int = 4096, dtype=None, mesh=None, split_batches: bool | None = None,
-                 one_shape: bool = False, push_times=None):
+                 one_shape: bool = False, push_times=None, piece: int | None = None):
         import numpy as np
 
         from ..dcm import straight_walk
@@ -340,6 +342,9 @@ class LipSweepBackend:
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         # on a CPU the work, not the call, costs: cut batches into pieces of one shape, pad little
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
+        self.piece = 64 if piece is None else int(piece)
+        if self.piece < 1:
+            raise ValueError(f"piece: must be a positive number of rollouts, got {piece}")
         self.dtype = dtype
         self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)
         no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
@@ -388,7 +393,8 @@ class LipSweepBackend:
                 out["ss_change"] = largest_ss_change(r.ss_change, k)
             return out
 
-        size = lambda k: shard.round_up(self.chunk if self.one_shape else pad_size(k, self.chunk), self._run.n_devices)
-        split = 64 if self.split_batches and not self.one_shape else 0
+        split = self.piece if self.split_batches and not self.one_shape else 0
+        shape = lambda k: self.chunk if self.one_shape else (split if split else pad_size(k, self.chunk))
+        size = lambda k: shard.round_up(shape(k), self._run.n_devices)
         workers = self.workers if split else 1
         return evaluate_by_timing(run_chunk, self._run, self._run_timed, columns, self.chunk, size, split, workers)
