@@ -78,6 +78,8 @@ class WalkTuneConfig(NamedTuple):
     fall_credit: float = 0.5  # ladder: a fall at the horizon's end counts as this much survival
     w_worst: float = 1.0  # ladder: weight of the shortfall below the measured boundary
     replan: float = 0.0  # the walk's GeneratorParams.replan (0: the paper's; not tuned)
+    t_ss: float | None = None  # [s] the walk's single / double support (None: the robot's)
+    t_ds: float | None = None
 
 
 SMALL_CONFIG = WalkTuneConfig(directions=1, factors=(1.0,), small_factor=0.0, push_step=1, horizon=0.3, n_steps=4)
@@ -112,7 +114,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     from .sim.common import check_push_setting
 
     robot = load_robot(robot)
-    d0, feet, p0 = W.walk_setup(robot, cfg.n_steps)
+    d0, feet, p0 = W.walk_setup(robot, cfg.n_steps, t_ss=cfg.t_ss, t_ds=cfg.t_ds)
     base = p0 if base is None else base
     if cfg.replan:
         base = base._replace(gen=base.gen._replace(replan=cfg.replan))
@@ -172,6 +174,39 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     pushes = {"direction_deg": [float(r[0]) for r in rows], "impulse_ns": [float(r[1]) for r in rows],
               "small": is_small.tolist()}
     return WalkObjective(value, robot, base, cfg, pushes, dtype)
+
+
+def combine_objectives(objectives) -> WalkObjective:
+    """One objective over several settings of the same robot (e.g. another gait and push
+    time beside the Fig. 5 setting, so that the parameters are not fitted to one walk):
+    loss = the mean of the settings' losses. aux: per-push arrays concatenated in order
+    (``terms`` scaled by 1 / the number of settings, so that they still sum to the loss),
+    scalars ('robust', 'deviation') averaged; ``pushes`` gains 'setting' (the index of each
+    push's objective). The first objective's robot, base parameters and config name it.
+    Each setting runs its own rollouts (one program holds them all under ``jit``)."""
+    objs = list(objectives)
+    if not objs:
+        raise ValueError("objectives: at least one is needed")
+    if any(o.config.ladder != objs[0].config.ladder for o in objs):
+        raise ValueError("objectives: every setting needs the same ladder (or none)")
+    if len(objs) == 1:
+        return objs[0]
+    n = len(objs)
+
+    def value(theta):
+        parts = [o.value(theta) for o in objs]
+        aux = {}
+        for key in parts[0][1]:
+            vals = [p[1][key] for p in parts]
+            if jnp.ndim(vals[0]) == 0:
+                aux[key] = sum(vals) / n
+            else:
+                aux[key] = jnp.concatenate([v / n for v in vals] if key == "terms" else vals)
+        return sum(p[0] for p in parts) / n, aux
+
+    pushes = {key: [x for o in objs for x in o.pushes[key]] for key in objs[0].pushes}
+    pushes["setting"] = [i for i, o in enumerate(objs) for _ in o.pushes["impulse_ns"]]
+    return objs[0]._replace(value=value, pushes=pushes)
 
 
 def check_ladder(ladder) -> None:

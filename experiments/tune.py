@@ -70,6 +70,13 @@ def parse(argv=None):
                     help="mjx-walk: tune the walk's re-planning share (GeneratorParams.replan, sigmoid in (0, 1)) as "
                          "one more leaf, started at START in (0, 1); the validation's 'before' is the paper's walk "
                          "(replan 0), 'after' the tuned share (not with --replan)")
+    ap.add_argument("--aux-setting", type=float, nargs=3, action="append", default=None,
+                    metavar=("T_SS", "T_DS", "PUSH_TIME"),
+                    help="mjx-walk: one more walk in the objective beside the Fig. 5 setting (its gait, and the push "
+                         "time into its single support); repeatable, each with an --aux-boundary; never the held-out "
+                         "setting")
+    ap.add_argument("--aux-boundary", action="append", default=None, metavar="RESULTS_JSON",
+                    help="mjx-walk: the measured walking Fig. 5 results of each --aux-setting (in order)")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

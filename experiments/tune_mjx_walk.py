@@ -107,6 +107,26 @@ def gradient_label(a, n_leaves: int = 6) -> str:
     return f"forward mode (jax.jacfwd), {n_leaves} tangents"
 
 
+def aux_objectives(a, TW, robot, cfg, dirs) -> list:
+    """The objectives of the ``--aux-setting`` walks (ValueError naming the option)."""
+    settings, files = a.aux_setting or [], a.aux_boundary or []
+    if len(settings) != len(files):
+        raise ValueError(f"aux_boundary: one walking Fig. 5 results.json per --aux-setting, got {len(files)} for "
+                         f"{len(settings)}")
+    out = []
+    for (t_ss, t_ds, t_push), path in zip(settings, files):
+        if not (np.isfinite([t_ss, t_ds, t_push]).all() and t_ss > 0 and t_ds > 0 and 0 <= t_push < t_ss):
+            raise ValueError(f"aux_setting: T_SS > 0, T_DS > 0 and 0 <= PUSH_TIME < T_SS, got {t_ss:g} {t_ds:g} {t_push:g}")
+        if not a.no_heldout and np.allclose([t_ss, t_ds, t_push], a.heldout):
+            raise ValueError(f"aux_setting: {t_ss:g} {t_ds:g} {t_push:g} is the held-out setting (--heldout); "
+                             f"in the objective it would not be held out")
+        if not os.path.isfile(path):
+            raise ValueError(f"aux_boundary: no file {path}")
+        c = cfg._replace(t_ss=float(t_ss), t_ds=float(t_ds), push_time=float(t_push))
+        out.append(TW.make_objective(robot, TW.boundary_of(path, dirs), c))
+    return out
+
+
 def main_mjx_walk(a):
     import jax
 
@@ -162,6 +182,8 @@ def main_mjx_walk(a):
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)
+        aux = aux_objectives(a, TW, robot, cfg, dirs)
+        obj = TW.combine_objectives([obj, *aux])
         if smoothed:
             from dcmjax.smoothed_grad import smoothed_value_and_grad
 
@@ -173,14 +195,21 @@ def main_mjx_walk(a):
     steps = 2 if a.small else a.steps
     print(f"mjx-walk ({robot.name}): {len(obj.pushes['impulse_ns'])} pushes (boundary {np.round(boundary, 1).tolist()} "
           f"N s x {list(cfg.ladder or cfg.factors)}{' (ladder)' if cfg.ladder else ''}, small x {cfg.small_factor}), horizon {cfg.horizon} s after the push, {steps} "
-          f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a, len(theta0))}")
+          f"steps, lr {a.lr}, {obj.dtype}, gradients: {gradient_label(a, len(theta0))}"
+          + "".join(f"; with the walk T_SS/T_DS {t[0]:g}/{t[1]:g} s pushed {t[2]:g} s into its single support "
+                    f"(boundary {f})" for t, f in zip(a.aux_setting or [], a.aux_boundary or [])))
     objective = cfg._asdict()
     if not cfg.replan:  # the paper's walk: the key of the runs made before the option existed
         objective.pop("replan")
+    for k in ("t_ss", "t_ds"):  # likewise: the robot's gait
+        if objective.get(k) is None:
+            objective.pop(k, None)
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
-              **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {})}
+              **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
+              **({"aux_settings": [{"t_ss": t[0], "t_ds": t[1], "push_time": t[2], "boundary_file": f}
+                                   for t, f in zip(a.aux_setting, a.aux_boundary)]} if a.aux_setting else {})}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
         rng = np.random.default_rng(0)
         direction = {k: float(v) for k, v in zip(theta0, rng.normal(size=len(theta0)))}
@@ -194,7 +223,7 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start") if k in config}))
+                                                         "tune_replan_start", "aux_settings") if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
         ck = json.load(open(ckpt_path))

@@ -229,3 +229,51 @@ def test_jvp_along_the_replan_leaf_matches_central_differences(small_objective):
     print(chk)
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
     assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
+
+
+def test_combined_objective_is_the_mean_of_its_settings():
+    """combine_objectives: the loss is the mean of the settings' losses, per-push aux arrays
+    are concatenated in order (the terms still sum to the loss), scalars averaged."""
+    import jax.numpy as jnp
+
+    def fake(scale, n_push, ladder=()):
+        def value(theta):
+            t = theta["k_xi"] * scale * jnp.arange(1.0, n_push + 1)
+            return jnp.sum(t), {"terms": t, "fallen": t > 2.0, "robust": jnp.sum(t), "deviation": 0.1 * scale}
+        pushes = {"direction_deg": [0.0] * n_push, "impulse_ns": list(range(n_push)), "small": [False] * n_push}
+        return TW.WalkObjective(value, None, None, TW.SMALL_CONFIG._replace(ladder=ladder), pushes, jnp.float32)
+
+    a, b = fake(1.0, 2), fake(3.0, 3)
+    c = TW.combine_objectives([a, b])
+    theta = {"k_xi": jnp.asarray(0.5)}
+    loss, aux = c.value(theta)
+    (la, xa), (lb, xb) = a.value(theta), b.value(theta)
+    np.testing.assert_allclose(loss, (la + lb) / 2)
+    np.testing.assert_allclose(np.sum(aux["terms"]), loss, rtol=1e-6)
+    np.testing.assert_array_equal(aux["fallen"], np.concatenate([xa["fallen"], xb["fallen"]]))
+    np.testing.assert_allclose(aux["deviation"], 0.2)
+    assert c.pushes["setting"] == [0, 0, 1, 1, 1] and c.pushes["impulse_ns"] == [0, 1, 0, 1, 2]
+    assert TW.combine_objectives([a]) is a
+    with pytest.raises(ValueError, match="objectives: every setting needs the same ladder"):
+        TW.combine_objectives([a, fake(1.0, 2, ladder=(1.0, 1.2))])
+    with pytest.raises(ValueError, match="objectives: at least one"):
+        TW.combine_objectives([])
+
+
+def test_aux_settings_reach_their_walk_and_are_checked(tmp_path):
+    """--aux-setting T_SS T_DS PUSH_TIME adds that walk's objective (its gait reaches the
+    rollouts' parameters); a missing boundary, a bad setting or the held-out one is named."""
+    from experiments import tune
+
+    r = load_robot("toro")
+    obj = TW.make_objective(r, [30.0], TW.SMALL_CONFIG._replace(t_ss=0.6, t_ds=0.15))
+    assert float(obj.base.gen.gait.t_ss) == pytest.approx(0.6) and float(obj.base.gen.gait.t_ds) == pytest.approx(0.15)
+    base = ["--backend", "mjx-walk", "--gradient", "smoothed", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="aux_boundary: one walking Fig. 5 results.json per --aux-setting"):
+        tune.main(base + ["--aux-setting", "0.6", "0.15", "0.15"])
+    with pytest.raises(SystemExit, match="aux_setting: .*is the held-out setting"):
+        tune.main(base + ["--aux-setting", "0.7", "0.2", "0.25", "--aux-boundary", "x.json"])
+    with pytest.raises(SystemExit, match="aux_setting: T_SS > 0"):
+        tune.main(base + ["--aux-setting", "0.6", "0.15", "0.7", "--aux-boundary", "x.json"])
+    with pytest.raises(SystemExit, match="aux_boundary: no file"):
+        tune.main(base + ["--aux-setting", "0.6", "0.15", "0.15", "--aux-boundary", str(tmp_path / "none.json")])
