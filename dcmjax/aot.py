@@ -251,6 +251,17 @@ def cached_jit(fn, key: str | None, name: str, device=None) -> ExportedJit:
     return ExportedJit(fn, sharding, sharding, key, name)
 
 
+def to_device(tree, dtype=None):
+    """The leaves of ``tree`` (NumPy, Python or jax values) on the default device, each cast to
+    ``dtype`` if given, by one ``jax.device_put`` of host arrays: nothing is compiled. For the
+    set-up and the per-call arguments of the sweeps: ``jnp.asarray`` of a host value compiles a
+    small program per shape and dtype on jax 0.10 (7-40 ms each on 2 CPU cores, seen 25 times
+    in a warm LIP sweep), and on a GPU each is a kernel to build."""
+    leaves, treedef = jax.tree_util.tree_flatten(tree)
+    host = [np.asarray(x) if dtype is None else np.asarray(x, dtype) for x in leaves]
+    return jax.tree_util.tree_unflatten(treedef, jax.device_put(host))
+
+
 def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
     """``fn(*args)`` (a pytree of arrays), kept on disk in :func:`export_dir` and read back by
     a later run with the same key: ``key`` (the digest of what ``fn`` closes over), the values
@@ -267,7 +278,7 @@ def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
             with open(path, "rb") as f:
                 tree, leaves = pickle.load(f)
             _touch(path)
-            return jax.tree_util.tree_unflatten(tree, leaves if host else [jax.numpy.asarray(x) for x in leaves])
+            return jax.tree_util.tree_unflatten(tree, leaves) if host else to_device(jax.tree_util.tree_unflatten(tree, leaves))
         except Exception:  # noqa: BLE001 (a truncated or foreign file: compute afresh)
             pass
     out = fn(*args)

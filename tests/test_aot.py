@@ -227,3 +227,36 @@ def test_files_unread_for_a_month_are_pruned_and_reading_keeps_one(export_dir):
     again = _make(3.0)
     again(*_args())
     assert again.misses == 1  # it was deleted
+
+
+def test_to_device_casts_every_leaf_and_compiles_nothing():
+    """aot.to_device: the tree's leaves on the device with the asked dtype, values unchanged,
+    and no program compiled on the way (jnp.asarray of a host value compiles one per shape)."""
+    import logging
+
+    from dcmjax.aot import to_device
+
+    tree = {"a": np.arange(5.0), "b": (1.5, np.float64(2.0)), "c": jnp.ones((2, 3), jnp.float32)}
+    records = []
+
+    class Grab(logging.Handler):
+        def emit(self, record):
+            records.append(record.getMessage())
+
+    handler = Grab()
+    logger = logging.getLogger("jax")
+    logger.addHandler(handler)
+    old = jax.config.jax_log_compiles
+    jax.config.update("jax_log_compiles", True)
+    try:
+        out = to_device(tree, jnp.float32)
+        out_kept = to_device({"x": np.arange(3, dtype=np.int32)})
+    finally:
+        jax.config.update("jax_log_compiles", old)
+        logger.removeHandler(handler)
+    assert not [m for m in records if "Compiling" in m or "compilation" in m], records
+    for leaf in jax.tree_util.tree_leaves(out):
+        assert isinstance(leaf, jax.Array) and leaf.dtype == jnp.float32
+    np.testing.assert_array_equal(out["a"], np.arange(5.0))
+    assert float(out["b"][0]) == 1.5 and float(out["b"][1]) == 2.0
+    assert out_kept["x"].dtype == jnp.int32

@@ -38,7 +38,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import polygon, shard
-from ..aot import cached_jit, cached_result, value_digest
+from ..aot import cached_jit, cached_result, to_device, value_digest
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
@@ -337,7 +337,7 @@ class LipSweepBackend:
         self.k0 = int(round((self.t_ss0 + min(times)) / dt))
         self.n_ticks = int(round((max(times) - min(times) + settle) / dt))
         self.duration, self.settle = duration, float(settle)
-        self.feet = jnp.asarray(feet, dtype)
+        self.feet = to_device(feet, dtype)
         self.chunk = int(chunk)
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         # on a CPU the work, not the call, costs: cut batches into pieces of one shape, pad little
@@ -346,7 +346,7 @@ class LipSweepBackend:
         if self.piece < 1:
             raise ValueError(f"piece: must be a positive number of rollouts, got {piece}")
         self.dtype = dtype
-        self.params = jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self.params)
+        self.params = to_device(self.params, dtype)
         no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
         prefix = cached_jit(lambda p, feet, push: lip_rollout(p, feet, push, self.k0)[1],
                             value_digest(self.k0), "lip-prefix")
@@ -382,8 +382,7 @@ class LipSweepBackend:
         columns = [np.asarray(c, float) for c in (stepping, directions, impulses, t_abs)]
 
         def run_chunk(run, with_timing, st, di, im, tp, k):
-            cast = lambda a: jnp.asarray(a, self.dtype)
-            r = run(self.params, cast(st), cast(di), cast(im), cast(tp))
+            r = run(self.params, *to_device((st, di, im, tp), self.dtype))
             t_fall = np.asarray(r.t_fall)[:k] - tp[:k]
             out = {"recovered": np.asarray(r.recovered)[:k],  # judged at each cell's push + settle
                    "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),

@@ -40,7 +40,7 @@ class MjxWalkSweepBackend:
                  step_length: float | None = None, params=None, one_shape: bool = False, push_times=None,
                  timing_limits=None, **tsc):
         from .. import shard
-        from ..aot import value_digest
+        from ..aot import to_device, value_digest
         from ..robots import load_robot
         from . import mjx_walk_tsc as W
 
@@ -62,7 +62,7 @@ class MjxWalkSweepBackend:
         self.t_push = self.t_ss0 + push_time
         self.n_ticks = int(round((self.t_ss0 + max(times) + settle) / dt))
         self.duration, self.settle = duration, float(settle)
-        self.feet = jnp.asarray(feet, self.d0.qpos.dtype)
+        self.feet = to_device(feet, self.d0.qpos.dtype)
         self.chunk = int(chunk)
         self.one_shape = bool(one_shape)  # pad every call to ``chunk``: one compiled shape
         self.split_batches = jax.default_backend() == "cpu" if split_batches is None else bool(split_batches)
@@ -93,16 +93,16 @@ class MjxWalkSweepBackend:
         ``push_time``. A cell recovers when the robot has not fallen within ``settle`` s of
         its push start; ``t_fall`` is relative to it."""
         from .. import shard
+        from ..aot import to_device
 
         dtype = self.d0.qpos.dtype
         feet = np.asarray(self.feet)[None, :, :2]
         t_abs = np.full(len(directions), self.t_push) if push_times is None else self.t_ss0 + np.asarray(push_times)
 
-        params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), self.params)
+        params = to_device(self.params, dtype)
 
         def run_chunk(run, with_timing, st, di, im, tp, k):
-            cast = lambda a: jnp.asarray(a, dtype)
-            r = run(params, cast(st), cast(di), cast(im), cast(tp))
+            r = run(params, *to_device((st, di, im, tp), dtype))
             change = np.linalg.norm(np.asarray(r.footsteps)[:, :, :2] - feet, axis=-1)
             t_fall = np.asarray(r.t_fall)[:k] - tp[:k]
             out = {"recovered": ~(t_fall < self.settle), "t_fall": np.where(t_fall < self.settle, t_fall, np.inf),
