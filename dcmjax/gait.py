@@ -49,7 +49,7 @@ class Gait(NamedTuple):
         """Time [s] at which the single support of walking step ``step`` (>= 1) begins:
         after the start phase and ``step - 1`` whole steps. A Python float, for concrete
         gaits (set-up code, experiments); traced code uses :func:`dcmjax.dcm.phase_at`."""
-        return float(self.t_start) + (step - 1) * float(self.t_step)
+        return float(self.t_start) + (step - 1) * (float(self.t_ss) + float(self.t_ds))
 
     def validate(self) -> "Gait":
         for name in self._fields:
@@ -78,6 +78,8 @@ class FootShape(NamedTuple):
         check_shape("foot.width", width, ())
         check_positive("foot.length", length)
         check_positive("foot.width", width)
+        if isinstance(length, (int, float)) and isinstance(width, (int, float)):  # host numbers: no eager op
+            return cls(polygon.rectangle(0.5 * length, 0.5 * width))
         return cls(polygon.rectangle(0.5 * jnp.asarray(length), 0.5 * jnp.asarray(width)))
 
     @classmethod

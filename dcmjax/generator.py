@@ -71,9 +71,9 @@ class GeneratorParams(NamedTuple):
     """
 
     gait: Gait = Gait()
-    foot: FootShape = FootShape(jnp.asarray(np.array([[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03], [-0.05, 0.03]])))
+    foot: FootShape = FootShape(jax.device_put(np.array([[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03], [-0.05, 0.03]])))
     limits: StepLimits = StepLimits()
-    k_xi: jnp.ndarray = jnp.asarray(np.full(3, 3.0))
+    k_xi: jnp.ndarray = jax.device_put(np.full(3, 3.0))
     stepping: float = 1.0
     stumble: float = 1.0
     timing: float = 0.0

@@ -21,7 +21,13 @@ _TWO_PI = 2.0 * np.pi
 
 
 def rectangle(half_length, half_width):
-    """Axis-aligned rectangle centred at the origin, (4, 2), CCW."""
+    """Axis-aligned rectangle centred at the origin, (4, 2), CCW. From concrete (Python or
+    NumPy) sizes it is built on the host and put on the device (no eager program to compile:
+    the library's defaults are made at import)."""
+    if all(isinstance(v, (int, float, np.number)) or (isinstance(v, np.ndarray) and v.ndim == 0)
+           for v in (half_length, half_width)):
+        hl, hw = float(half_length), float(half_width)
+        return jax.device_put(np.array([[-hl, -hw], [hl, -hw], [hl, hw], [-hl, hw]]))
     hl = jnp.asarray(half_length)
     hw = jnp.asarray(half_width)
     return jnp.stack(

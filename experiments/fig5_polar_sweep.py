@@ -102,12 +102,12 @@ def lip_params_from_args(a):
         gait=d.Gait(t_ss=a.t_ss, t_ds=a.t_ds, com_height=a.com_height),
         foot=d.FootShape.rectangle(*a.virtual_foot),
         limits=limits,
-        k_xi=jnp.full(3, a.k_xi),
+        k_xi=np.full(3, float(a.k_xi)),
     )
     if a.params:  # read by resolve (experiments.robot_args.params_record)
         tuned = a.params["values"]
         gen = gen._replace(foot=d.FootShape.rectangle(tuned["foot_length"], tuned["foot_width"]),
-                           k_xi=jnp.asarray(tuned["k_xi"]) * jnp.ones(3))
+                           k_xi=np.full(3, float(tuned["k_xi"])))
         if "replan" in tuned:  # tuned on a re-planning walk
             gen = gen._replace(replan=float(tuned["replan"]))
     gen = gen._replace(timing_limits=timing_limits_from_args(a))

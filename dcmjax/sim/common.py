@@ -42,7 +42,7 @@ class SwingDisturbance(NamedTuple):
     ``start`` is disturbed (the simulator masks later swings). offset: (2,) [m].
     """
 
-    offset: jnp.ndarray = jnp.zeros(2)
+    offset: jnp.ndarray = jax.device_put(np.zeros(2))
     start: float = -1.0
     duration: float = 0.1
 

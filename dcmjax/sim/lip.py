@@ -147,7 +147,7 @@ def timed_state(state: "LipState") -> "LipState":
     g = state.gen
     if g.ss_change is not None:
         return state
-    return state._replace(gen=g._replace(ss_change=jnp.zeros(g.footsteps.shape[0], g.footsteps.dtype)))
+    return state._replace(gen=g._replace(ss_change=jax.device_put(np.zeros(g.footsteps.shape[0], g.footsteps.dtype))))
 
 
 def _wants_timing(params: LipParams) -> bool:
@@ -347,7 +347,7 @@ class LipSweepBackend:
             raise ValueError(f"piece: must be a positive number of rollouts, got {piece}")
         self.dtype = dtype
         self.params = to_device(self.params, dtype)
-        no_push = Push(jnp.asarray(0.0, dtype), jnp.asarray(0.0, dtype), jnp.asarray(-1.0, dtype), jnp.asarray(duration, dtype))
+        no_push = to_device(Push(0.0, 0.0, -1.0, float(duration)), dtype)
         prefix = cached_jit(lambda p, feet, push: lip_rollout(p, feet, push, self.k0)[1],
                             value_digest(self.k0), "lip-prefix")
         self.state0 = cached_result(prefix, (self.params, self.feet, no_push), value_digest(self.k0), "lip-prefix-state")
