@@ -278,7 +278,8 @@ def cached_result(fn, args: tuple, key: str, name: str, host: bool = False):
             with open(path, "rb") as f:
                 tree, leaves = pickle.load(f)
             _touch(path)
-            return jax.tree_util.tree_unflatten(tree, leaves) if host else to_device(jax.tree_util.tree_unflatten(tree, leaves))
+            out = jax.tree_util.tree_unflatten(tree, leaves)
+            return out if host else to_device(out)
         except Exception:  # noqa: BLE001 (a truncated or foreign file: compute afresh)
             pass
     out = fn(*args)

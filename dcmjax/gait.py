@@ -78,9 +78,7 @@ class FootShape(NamedTuple):
         check_shape("foot.width", width, ())
         check_positive("foot.length", length)
         check_positive("foot.width", width)
-        if isinstance(length, (int, float)) and isinstance(width, (int, float)):  # host numbers: no eager op
-            return cls(polygon.rectangle(0.5 * length, 0.5 * width))
-        return cls(polygon.rectangle(0.5 * jnp.asarray(length), 0.5 * jnp.asarray(width)))
+        return cls(polygon.rectangle(0.5 * length, 0.5 * width))
 
     @classmethod
     def from_vertices(cls, vertices) -> "FootShape":

@@ -41,6 +41,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import polygon
 from ._validate import check_finite, check_nonnegative, check_shape, checked_jit
 from .control import tracking_vrp
 from .dcm import SINGLE, boundaries_from_footsteps, dcm_from_boundaries, phase_at, walking_step
@@ -71,7 +72,7 @@ class GeneratorParams(NamedTuple):
     """
 
     gait: Gait = Gait()
-    foot: FootShape = FootShape(jax.device_put(np.array([[-0.05, -0.03], [0.05, -0.03], [0.05, 0.03], [-0.05, 0.03]])))
+    foot: FootShape = FootShape(polygon.rectangle(0.05, 0.03))
     limits: StepLimits = StepLimits()
     k_xi: jnp.ndarray = jax.device_put(np.full(3, 3.0))
     stepping: float = 1.0

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import polygon
+from .. import polygon, shard
 from ..dcm import SINGLE
 
 
@@ -147,8 +147,7 @@ def level_piece(n_cells: int, n_devices: int = 1, per_device: int = 64, align: i
                          f"per_device={per_device}, align={align}")
     cap = per_device * n_devices
     calls = -(-n_cells // cap)
-    step = align * n_devices
-    return -(-(-(-n_cells // calls)) // step) * step
+    return shard.round_up(-(-n_cells // calls), align * n_devices)
 
 
 def evaluate_in_chunks(run_chunk, columns, chunk: int, size, split: int = 0, workers: int = 1) -> dict:

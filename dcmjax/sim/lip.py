@@ -147,7 +147,7 @@ def timed_state(state: "LipState") -> "LipState":
     g = state.gen
     if g.ss_change is not None:
         return state
-    return state._replace(gen=g._replace(ss_change=jax.device_put(np.zeros(g.footsteps.shape[0], g.footsteps.dtype))))
+    return state._replace(gen=g._replace(ss_change=to_device(np.zeros(g.footsteps.shape[0], g.footsteps.dtype))))
 
 
 def _wants_timing(params: LipParams) -> bool:

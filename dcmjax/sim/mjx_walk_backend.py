@@ -26,6 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..aot import to_device
 from ..timing import limits_from_option
 from .common import Push, check_push_setting, evaluate_by_timing, largest_ss_change
 from .lip import pad_size
@@ -40,7 +41,7 @@ class MjxWalkSweepBackend:
                  step_length: float | None = None, params=None, one_shape: bool = False, push_times=None,
                  timing_limits=None, **tsc):
         from .. import shard
-        from ..aot import to_device, value_digest
+        from ..aot import value_digest
         from ..robots import load_robot
         from . import mjx_walk_tsc as W
 
@@ -93,7 +94,6 @@ class MjxWalkSweepBackend:
         ``push_time``. A cell recovers when the robot has not fallen within ``settle`` s of
         its push start; ``t_fall`` is relative to it."""
         from .. import shard
-        from ..aot import to_device
 
         dtype = self.d0.qpos.dtype
         feet = np.asarray(self.feet)[None, :, :2]
