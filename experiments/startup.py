@@ -14,6 +14,17 @@ import os
 import threading
 
 
+def use_deterministic_ops() -> None:
+    """Add ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS`` (once), before the backend
+    starts: XLA reads its flags then. Without it a GPU's MJX rollouts differ from run to run in
+    the last bits (atomics), which near a fall moves a sweep's cell by 1 N s (3-5 of 48 cells
+    between two warm runs on one H200, 2026-12-22); with it the runs agree, at about half the
+    rollout rate. No effect on a CPU."""
+    flag = "--xla_gpu_deterministic_ops=true"
+    if flag not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+
+
 def start_device(with_mujoco: bool, deterministic: bool = False) -> threading.Thread:
     """Start the default backend in a daemon thread (no compilation: one small
     ``device_put``); import ``mujoco.mjx`` here meanwhile when ``with_mujoco``. Returns the
@@ -21,9 +32,7 @@ def start_device(with_mujoco: bool, deterministic: bool = False) -> threading.Th
     ``deterministic``: add ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS`` first (XLA
     reads them when the backend starts)."""
     if deterministic:
-        flag = "--xla_gpu_deterministic_ops=true"
-        if flag not in os.environ.get("XLA_FLAGS", ""):
-            os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + flag).strip()
+        use_deterministic_ops()
     import jax
     import numpy as np
 

@@ -63,6 +63,13 @@ def parse(argv=None):
     ap.add_argument("--ladder", type=float, nargs="+", default=None, metavar="FACTOR",
                     help="mjx-walk: the ladder objective over these ascending factors of the boundary per direction "
                          "(the sweep's own measure, soft; needs --gradient smoothed)")
+    ap.add_argument("--deterministic", action="store_true",
+                    help="mjx-walk: XLA's deterministic GPU ops (--xla_gpu_deterministic_ops) for the tuning and its "
+                         "validation sweeps: the same run twice gives the same result, at about half the rollout rate "
+                         "(no effect on a CPU)")
+    ap.add_argument("--w-worst", type=float, default=None,
+                    help="mjx-walk, --ladder: weight of the shortfall below the measured boundary, mean over the "
+                         "directions of relu(1 - J/b) (default 1; larger guards the worst direction more)")
     ap.add_argument("--replan", type=float, default=None,
                     help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
                          "in [0, 1]); the tuned params carry it and every validation sweep runs with it")

@@ -39,6 +39,8 @@ def validation_sweep(a, params_file: str | None, out: str, directions: int, sett
         argv += ["--params", params_file]
     if a.validate_refine:
         argv += ["--refine", a.validate_refine]
+    if a.deterministic:
+        argv += ["--deterministic"]
     if a.replan is not None:  # before and after on the same walk: the sweep measures the tuning alone
         argv += ["--replan", str(a.replan)]
     doc = fig5_polar_sweep.main(argv)
@@ -128,6 +130,10 @@ def aux_objectives(a, TW, robot, cfg, dirs) -> list:
 
 
 def main_mjx_walk(a):
+    if a.deterministic:  # before the backend starts
+        from experiments.startup import use_deterministic_ops
+
+        use_deterministic_ops()
     import jax
 
     if not a.float32:
@@ -147,6 +153,11 @@ def main_mjx_walk(a):
             if not smoothed:
                 raise ValueError("ladder: the ladder objective is piecewise constant in the parameters; "
                                  "use --gradient smoothed")
+        if a.w_worst is not None:
+            if a.ladder is None:
+                raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
+            if not (np.isfinite(a.w_worst) and a.w_worst >= 0):
+                raise ValueError(f"w_worst: must be finite and >= 0, got {a.w_worst:g}")
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -162,6 +173,8 @@ def main_mjx_walk(a):
             cfg = cfg._replace(replan=float(a.replan))
         if a.ladder is not None:
             cfg = cfg._replace(ladder=tuple(a.ladder))
+        if a.w_worst is not None:
+            cfg = cfg._replace(w_worst=float(a.w_worst))
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
@@ -208,6 +221,7 @@ def main_mjx_walk(a):
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
               **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
+              **({"deterministic": True} if a.deterministic else {}),
               **({"aux_settings": [{"t_ss": t[0], "t_ds": t[1], "push_time": t[2], "boundary_file": f}
                                    for t, f in zip(a.aux_setting, a.aux_boundary)]} if a.aux_setting else {})}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses

@@ -152,6 +152,12 @@ def test_bad_ladder_is_named_before_the_robot_loads(tmp_path):
             tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", *ladder, "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="ladder: .*--gradient smoothed"):
         tune.main(["--backend", "mjx-walk", "--ladder", "0.9", "1.1", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="w_worst: .*--ladder"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--w-worst", "2", "--out", str(tmp_path)])
+    for bad in ("-1", "nan", "inf"):
+        with pytest.raises(SystemExit, match="w_worst: must be finite"):
+            tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--w-worst", bad,
+                       "--out", str(tmp_path)])
 
 
 def test_ladder_objective_reads_survival_from_the_rollouts():
@@ -277,3 +283,19 @@ def test_aux_settings_reach_their_walk_and_are_checked(tmp_path):
         tune.main(base + ["--aux-setting", "0.6", "0.15", "0.7", "--aux-boundary", "x.json"])
     with pytest.raises(SystemExit, match="aux_boundary: no file"):
         tune.main(base + ["--aux-setting", "0.6", "0.15", "0.15", "--aux-boundary", str(tmp_path / "none.json")])
+
+
+def test_deterministic_reaches_the_validation_sweeps(monkeypatch):
+    """--deterministic: the tuner's validation sweeps run with it too (their fingerprint then
+    differs from a plain sweep's, so neither resumes from the other)."""
+    from types import SimpleNamespace
+
+    from experiments import fig5_polar_sweep, tune_mjx_walk
+
+    seen = []
+    monkeypatch.setattr(fig5_polar_sweep, "main", lambda argv: seen.append(argv) or
+                        {"directions_deg": [0.0], "max_push_ns": {"ankle+step": [1.0]}})
+    base = dict(robot="toro", mjcf=None, validate_refine=None, replan=None)
+    tune_mjx_walk.validation_sweep(SimpleNamespace(**base, deterministic=True), None, "out", 4)
+    tune_mjx_walk.validation_sweep(SimpleNamespace(**base, deterministic=False), None, "out", 4)
+    assert "--deterministic" in seen[0] and "--deterministic" not in seen[1]
