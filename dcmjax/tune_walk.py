@@ -125,6 +125,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     boundary = np.broadcast_to(np.asarray(boundary_ns, float), (cfg.directions,))
     if cfg.ladder:
         check_ladder(cfg.ladder)
+        check_w_worst(cfg.w_worst)
         big = [(d, f * j) for d, j in zip(dirs, boundary) for f in cfg.ladder]  # direction-major
     else:
         big = [(d, f * j) for f in cfg.factors for d, j in zip(dirs, boundary)]
@@ -214,6 +215,12 @@ def check_ladder(ladder) -> None:
     f = np.asarray(ladder, float)
     if f.ndim != 1 or f.size < 1 or not np.all(np.isfinite(f)) or f[0] <= 0 or np.any(np.diff(f) <= 0):
         raise ValueError(f"ladder: must be ascending factors > 0 of the boundary, got {tuple(ladder)}")
+
+
+def check_w_worst(w_worst) -> None:
+    """ValueError naming ``w_worst`` unless it is a finite weight >= 0."""
+    if not (np.isfinite(w_worst) and w_worst >= 0):
+        raise ValueError(f"w_worst: must be finite and >= 0, got {w_worst:g}")
 
 
 def ladder_area(survival, boundary, ladder, w_worst: float = 1.0):

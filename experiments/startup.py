@@ -29,8 +29,7 @@ def start_device(with_mujoco: bool, deterministic: bool = False) -> threading.Th
     """Start the default backend in a daemon thread (no compilation: one small
     ``device_put``); import ``mujoco.mjx`` here meanwhile when ``with_mujoco``. Returns the
     thread (callers need not join it: jax serialises backend start-up under its lock).
-    ``deterministic``: add ``--xla_gpu_deterministic_ops=true`` to ``XLA_FLAGS`` first (XLA
-    reads them when the backend starts)."""
+    ``deterministic``: :func:`use_deterministic_ops` first."""
     if deterministic:
         use_deterministic_ops()
     import jax

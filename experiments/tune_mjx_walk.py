@@ -156,8 +156,7 @@ def main_mjx_walk(a):
         if a.w_worst is not None:
             if a.ladder is None:
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
-            if not (np.isfinite(a.w_worst) and a.w_worst >= 0):
-                raise ValueError(f"w_worst: must be finite and >= 0, got {a.w_worst:g}")
+            TW.check_w_worst(a.w_worst)
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:

@@ -154,6 +154,8 @@ def test_bad_ladder_is_named_before_the_robot_loads(tmp_path):
         tune.main(["--backend", "mjx-walk", "--ladder", "0.9", "1.1", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match="w_worst: .*--ladder"):
         tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--w-worst", "2", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="^w_worst: must be finite"):
+        TW.make_objective("toro", [30.0], TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), w_worst=-1.0))
     for bad in ("-1", "nan", "inf"):
         with pytest.raises(SystemExit, match="w_worst: must be finite"):
             tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--w-worst", bad,
