@@ -236,7 +236,8 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start", "aux_settings") if k in config}))
+                                                         "tune_replan_start", "aux_settings", "deterministic")
+                              if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
         ck = json.load(open(ckpt_path))
