@@ -101,6 +101,7 @@ class WalkObjective(NamedTuple):
     config: WalkTuneConfig
     pushes: dict  # numpy: direction_deg, impulse_ns, small (bool)
     dtype: object
+    fixed: dict = {}  # theta leaves held at these values (:func:`freeze`); value() takes the others
 
 
 def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), base=None) -> WalkObjective:
@@ -210,6 +211,36 @@ def combine_objectives(objectives) -> WalkObjective:
     return objs[0]._replace(value=value, pushes=pushes)
 
 
+def check_freeze(names, theta_names) -> None:
+    """ValueError naming ``freeze`` unless ``names`` are distinct leaves of theta
+    (``theta_names``) and at least one leaf is left to tune."""
+    names, theta_names = list(names), list(theta_names)
+    unknown = [n for n in names if n not in theta_names]
+    if unknown:
+        raise ValueError(f"freeze: {unknown} are not tuned leaves; the leaves are {theta_names}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"freeze: a leaf is named twice in {names}")
+    if set(names) >= set(theta_names):
+        raise ValueError(f"freeze: every leaf would be frozen ({names}); leave at least one to tune")
+
+
+def freeze(obj: WalkObjective, theta, names):
+    """The objective over the leaves of ``theta`` not in ``names``, those in ``names`` held
+    at their values in ``theta`` (e.g. leaves known to trade one push sector for another).
+    Returns (objective, the free leaves of theta); :func:`tune` on them returns the whole
+    theta, and its log exports every parameter. Fewer leaves also make the smoothed
+    gradient's estimate less noisy (its variance grows with the dimension)."""
+    check_freeze(names, list(theta))
+    fixed = {**obj.fixed, **{k: jnp.asarray(theta[k], obj.dtype) for k in names}}
+    free = {k: v for k, v in theta.items() if k not in fixed}
+    inner = obj.value
+
+    def value(theta_free):
+        return inner({**fixed, **theta_free})
+
+    return obj._replace(value=value, fixed=fixed), free
+
+
 def check_ladder(ladder) -> None:
     """ValueError naming ``ladder`` unless it is ascending factors > 0."""
     f = np.asarray(ladder, float)
@@ -288,6 +319,7 @@ def directional_check(obj: WalkObjective, theta, direction, h: float = 1e-4) -> 
 
 def _entry(obj):
     def entry(step, loss, gnorm, aux, theta, wall):
+        theta = {**obj.fixed, **theta}  # every leaf: the log and the returned best theta are whole
         return {"step": step, "loss": float(loss), "grad_norm": None if gnorm is None else float(gnorm),
                 "robust": float(aux["robust"]), "deviation_m": float(aux["deviation"]),
                 "fallen": int(np.sum(np.asarray(aux["fallen"]))),
@@ -303,13 +335,14 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
     """The package's optax loop (:func:`dcmjax.optim.optax_loop`) with forward-mode gradients.
     ``checkpoint(doc)``, if given, gets after every step a JSON-ready dict (``log``,
     ``theta``, ``opt_state`` leaves); pass such a dict back as ``resume`` to go on from it.
-    Returns (best theta, log)."""
+    With a frozen objective (:func:`freeze`) ``theta0`` holds the free leaves and the
+    returned theta every leaf. Returns (best theta, log)."""
     import optax
 
     from .optim import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
 
     theta = from_params(obj.robot) if theta0 is None else theta0
-    theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items()}
+    theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items() if k not in obj.fixed}
     vg = value_and_jacfwd(obj) if vg is None else vg
     opt = make_optimizer(lr)
     state = None

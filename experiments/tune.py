@@ -84,6 +84,10 @@ def parse(argv=None):
                          "setting")
     ap.add_argument("--aux-boundary", action="append", default=None, metavar="RESULTS_JSON",
                     help="mjx-walk: the measured walking Fig. 5 results of each --aux-setting (in order)")
+    ap.add_argument("--freeze", nargs="+", default=None, metavar="LEAF",
+                    help="mjx-walk: hold these leaves at their start values (of --init-params or the robot's "
+                         "defaults) and tune the others; leaves: foot_l foot_w k_xi vel_mix k_rot sw_frac, and replan "
+                         "with --tune-replan")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

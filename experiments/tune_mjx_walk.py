@@ -157,6 +157,8 @@ def main_mjx_walk(a):
             if a.ladder is None:
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
             TW.check_w_worst(a.w_worst)
+        if a.freeze:
+            TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ()))
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -196,6 +198,9 @@ def main_mjx_walk(a):
         obj = TW.make_objective(robot, boundary, cfg)
         aux = aux_objectives(a, TW, robot, cfg, dirs)
         obj = TW.combine_objectives([obj, *aux])
+        theta_all = theta0
+        if a.freeze:
+            obj, theta0 = TW.freeze(obj, theta0, a.freeze)
         if smoothed:
             from dcmjax.smoothed_grad import smoothed_value_and_grad
 
@@ -221,6 +226,7 @@ def main_mjx_walk(a):
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
               **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
               **({"deterministic": True} if a.deterministic else {}),
+              **({"freeze": list(a.freeze)} if a.freeze else {}),
               **({"aux_settings": [{"t_ss": t[0], "t_ds": t[1], "push_time": t[2], "boundary_file": f}
                                    for t, f in zip(a.aux_setting, a.aux_boundary)]} if a.aux_setting else {})}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
@@ -236,7 +242,7 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start", "aux_settings", "deterministic")
+                                                         "tune_replan_start", "aux_settings", "deterministic", "freeze")
                               if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
@@ -261,7 +267,7 @@ def main_mjx_walk(a):
     walk = {"replan": cfg.replan} if cfg.replan else {}  # the walk the parameters were tuned on
     params = {**TW.export_params(theta, robot), **walk}
     path = os.path.join(a.out, "result.json")
-    doc = {"params": params, "params_before": {**TW.export_params(theta0, robot), **walk}, "log": log, "config": config}
+    doc = {"params": params, "params_before": {**TW.export_params(theta_all, robot), **walk}, "log": log, "config": config}
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "

@@ -301,3 +301,46 @@ def test_deterministic_reaches_the_validation_sweeps(monkeypatch):
     tune_mjx_walk.validation_sweep(SimpleNamespace(**base, deterministic=True), None, "out", 4)
     tune_mjx_walk.validation_sweep(SimpleNamespace(**base, deterministic=False), None, "out", 4)
     assert "--deterministic" in seen[0] and "--deterministic" not in seen[1]
+
+
+def test_frozen_leaves_stay_and_the_others_are_tuned(tmp_path):
+    """freeze: the held leaves keep their start values through the optax loop, the free ones
+    move (a quadratic stand-in for the walking loss, on toro's parameter map), the log and
+    the returned theta carry every leaf; bad names are named before the robot loads."""
+    import jax.numpy as jnp
+
+    from experiments import tune
+
+    r = load_robot("toro")
+    target = {k: 0.3 * (i + 1) for i, k in enumerate(TW.NAMES)}
+
+    def value(theta):
+        loss = sum(jnp.square(theta[k] - target[k]) for k in TW.NAMES)
+        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": jnp.zeros(1, bool)}
+
+    obj = TW.WalkObjective(value, r, None, TW.SMALL_CONFIG, {}, jnp.float64)
+    theta0 = TW.from_params(r)
+    frozen, free = TW.freeze(obj, theta0, ("sw_frac", "vel_mix"))
+    assert set(free) == set(TW.NAMES) - {"sw_frac", "vel_mix"}
+
+    def vg(th):
+        (loss, aux), g = jax.value_and_grad(frozen.value, has_aux=True)(th)
+        return loss, g, aux
+
+    theta, log = TW.tune(frozen, free, steps=30, lr=0.2, progress=False, vg=vg)
+    assert set(theta) == set(TW.NAMES) and all(set(TW.NAMES) <= set(e["theta"]) for e in log)
+    for k in ("sw_frac", "vel_mix"):
+        assert float(theta[k]) == theta0[k] and all(e["theta"][k] == pytest.approx(theta0[k]) for e in log), k
+    for k in free:
+        assert abs(float(theta[k]) - target[k]) < abs(theta0[k] - target[k]), k
+    p0 = TW.export_params(theta0, r)
+    assert all(e["sw_frac"] == pytest.approx(p0["sw_frac"]) for e in log)
+    with pytest.raises(ValueError, match="^freeze: every leaf"):
+        TW.freeze(frozen, free, tuple(free))
+    base = ["--backend", "mjx-walk", "--gradient", "smoothed", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match=r"freeze: \['swing'\] are not tuned leaves"):
+        tune.main(base + ["--freeze", "swing"])
+    with pytest.raises(SystemExit, match=r"freeze: \['replan'\] are not tuned leaves"):
+        tune.main(base + ["--freeze", "replan"])  # only a leaf with --tune-replan
+    with pytest.raises(SystemExit, match="freeze: a leaf is named twice"):
+        tune.main(base + ["--freeze", "k_xi", "k_xi"])
