@@ -34,6 +34,10 @@ def parse(argv=None):
                          "failure; for robots whose recovery is not monotone in the impulse)")
     ap.add_argument("--validate-directions", type=int, default=24,
                     help="mjx-walk: directions of the before/after MJX sweep (0: skip)")
+    ap.add_argument("--validate-ensemble", type=float, nargs=2, default=None, metavar=("K", "DT"),
+                    help="mjx-walk: also read the validations (Fig. 5 setting and held out) at K push start times DT s "
+                         "apart around the setting's, as push-phase maps, and compare each direction's median over "
+                         "them (a steadier reading than one push time)")
     ap.add_argument("--heldout", nargs=3, type=float, default=(0.7, 0.2, 0.25), metavar=("T_SS", "T_DS", "PUSH_TIME"),
                     help="mjx-walk: the held-out validation setting (default 0.7 0.2 0.25 s); see --no-heldout")
     ap.add_argument("--no-heldout", action="store_true", help="mjx-walk: skip the held-out validation sweeps")

@@ -28,11 +28,9 @@ def default_boundary(robot_name: str) -> str:
     return os.path.join(docs, f"fig5_mjx_walk_{robot_name}_full", "results.json")
 
 
-def validation_sweep(a, params_file: str | None, out: str, directions: int, setting=()) -> dict:
-    """The walking MJX sweep, ankle + stepping, with or without tuned parameters; ``setting``:
-    extra fig5 options (e.g. another gait). Resumes from ``out`` (the sweep's cells.jsonl)."""
-    from experiments import fig5_polar_sweep
-
+def sweep_argv(a, params_file: str | None, out: str, directions: int, setting=()) -> list:
+    """The walking MJX sweep's options for a validation, ankle + stepping, with or without
+    tuned parameters; ``setting``: extra options (e.g. another gait)."""
     argv = ["--backend", "mjx", "--robot", a.robot, "--directions", str(directions), "--strategies", "ankle+step",
             "--out", out, "--no-progress", *setting] + (["--mjcf", a.mjcf] if a.mjcf else [])
     if params_file:
@@ -43,8 +41,55 @@ def validation_sweep(a, params_file: str | None, out: str, directions: int, sett
         argv += ["--deterministic"]
     if a.replan is not None:  # before and after on the same walk: the sweep measures the tuning alone
         argv += ["--replan", str(a.replan)]
-    doc = fig5_polar_sweep.main(argv)
+    return argv
+
+
+def validation_sweep(a, params_file: str | None, out: str, directions: int, setting=()) -> dict:
+    """The walking MJX Fig. 5 sweep of :func:`sweep_argv`. Resumes from ``out`` (the sweep's
+    cells.jsonl)."""
+    from experiments import fig5_polar_sweep
+
+    doc = fig5_polar_sweep.main(sweep_argv(a, params_file, out, directions, setting))
     return {"directions_deg": doc["directions_deg"], "ankle+step": doc["max_push_ns"]["ankle+step"]}
+
+
+def ensemble_times(push_time: float, k, dt, t_ss: float) -> list:
+    """``k`` push start times [s], ``dt`` apart, centred on ``push_time``: the ensemble a
+    validation reads each direction over (ValueError naming ``validate_ensemble`` unless
+    k >= 2, dt > 0 and every time lies in the single support [0, t_ss))."""
+    check_ensemble(k, dt)
+    times = push_time + (np.arange(int(k)) - (int(k) - 1) / 2.0) * dt
+    if times[0] < 0 or times[-1] >= t_ss:
+        raise ValueError(f"validate_ensemble: the push times {np.round(times, 4).tolist()} s must lie in the single "
+                         f"support [0, {t_ss:g}) s; take fewer or closer ones")
+    return [round(float(t), 6) for t in times]
+
+
+def check_ensemble(k, dt) -> None:
+    """ValueError naming ``validate_ensemble`` unless K is an integer >= 2 and DT > 0 [s]."""
+    if not (np.isfinite(k) and float(k) == int(k) and k >= 2 and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"validate_ensemble: K >= 2 push times and a spacing DT > 0 [s], got {k:g} {dt:g}")
+
+
+def ensemble_sweep(a, params_file: str | None, out: str, directions: int, times, setting=()) -> dict:
+    """The validation sweep at each of the push start ``times`` [s], as one push-phase map
+    (every time in the same batched passes). Returns ``{"directions_deg", "ankle+step":
+    [[N s per direction] per time]}``."""
+    from experiments import push_phase_map
+
+    push = ["--push-times", ",".join(f"{t:g}" for t in times)]
+    doc = push_phase_map.main(sweep_argv(a, params_file, out, directions, [*setting, *push]))
+    return {"directions_deg": doc["directions_deg"], "ankle+step": doc["max_push_ns"]["ankle+step"]}
+
+
+def compare_ensemble(before: dict, after: dict, times, **extra) -> dict:
+    """:func:`compare` of the per-direction medians over the push times (``before`` /
+    ``after`` from :func:`ensemble_sweep`), plus every time's values and its area ratio."""
+    med = lambda m: {"directions_deg": m["directions_deg"], "ankle+step": np.median(np.asarray(m["ankle+step"], float), 0).tolist()}
+    per_time = [area(x) / max(area(y), 1e-9) for x, y in zip(after["ankle+step"], before["ankle+step"])]
+    return {**compare(med(before), med(after), **extra), "reading": "median over the push times, per direction",
+            "push_times_s": list(times), "per_time": {"before": before["ankle+step"], "after": after["ankle+step"],
+                                                      "area_ratio": per_time}}
 
 
 def compare(before: dict, after: dict, **extra) -> dict:
@@ -64,7 +109,10 @@ def area(values) -> float:
 def run_validations(a, robot, doc: dict, path: str) -> None:
     """The MJX sweeps that judge the tuning, each written into ``doc`` (and ``path``) as it
     ends: ``validation`` (the Fig. 5 setting), ``heldout`` (another gait and push time, not
-    in the objective) and ``lip_transfer`` (the LIP tuner's parameters on the same sweep)."""
+    in the objective), ``lip_transfer`` (the LIP tuner's parameters on the same sweep) and,
+    with ``--validate-ensemble``, ``validation_ensemble`` / ``heldout_ensemble`` (each
+    direction's median over push start times around the setting's: one strict reading moves
+    single directions by several N s under sub-millimetre parameter changes)."""
     from dcmjax.plot import polar_plot
 
     n = a.validate_directions
@@ -100,6 +148,26 @@ def run_validations(a, robot, doc: dict, path: str) -> None:
         save()
         print(f"LIP-tuned parameters on the MJX sweep: area {t['area_before']:.0f} -> {t['area_after']:.0f} "
               f"(x{t['area_ratio']:.3f}); worst {t['worst_change_ns']:+.0f} N s")
+    for key, label, setting in ensemble_settings(a):
+        times = a.ensemble_times[key]
+        eb = ensemble_sweep(a, None, sub(f"{key}_ensemble_before"), n, times, setting)
+        ea = ensemble_sweep(a, path, sub(f"{key}_ensemble_after"), n, times, setting)
+        doc[f"{key}_ensemble"] = e = compare_ensemble(eb, ea, times, refine=a.validate_refine)
+        save()
+        print(f"{label}, median over push times {times} s: area {e['area_before']:.0f} -> {e['area_after']:.0f} "
+              f"(x{e['area_ratio']:.3f}; per time x{min(e['per_time']['area_ratio']):.3f} to "
+              f"x{max(e['per_time']['area_ratio']):.3f}); worst direction {e['worst_change_ns']:+.1f} N s")
+
+
+def ensemble_settings(a) -> list:
+    """``(key, label, sweep options)`` of the ensemble validations ``--validate-ensemble``
+    asks for: the Fig. 5 setting and, unless ``--no-heldout``, the held-out gait."""
+    if not getattr(a, "ensemble_times", None):
+        return []
+    out = [("validation", "Fig. 5 setting", [])]
+    if not a.no_heldout:
+        out.append(("heldout", "held out", ["--t-ss", f"{a.heldout[0]:g}", "--t-ds", f"{a.heldout[1]:g}"]))
+    return out
 
 
 def gradient_label(a, n_leaves: int = 6) -> str:
@@ -157,6 +225,8 @@ def main_mjx_walk(a):
             if a.ladder is None:
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
             TW.check_w_worst(a.w_worst)
+        if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
+            check_ensemble(*a.validate_ensemble)
         if a.freeze:
             TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ()))
         robot = load(a)
@@ -193,6 +263,12 @@ def main_mjx_walk(a):
             if a.replan is not None:
                 raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
             theta0 = TW.with_replan_leaf(theta0, a.tune_replan)
+        if a.validate_ensemble is not None:  # checked now, not after the tuning
+            k, dt = a.validate_ensemble
+            t_ss_fig5 = cfg.t_ss if cfg.t_ss is not None else float(robot.defaults["t_ss"])
+            a.ensemble_times = {"validation": ensemble_times(cfg.push_time, k, dt, t_ss_fig5)}
+            if not a.no_heldout:
+                a.ensemble_times["heldout"] = ensemble_times(a.heldout[2], k, dt, a.heldout[0])
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
         boundary = TW.boundary_of(boundary_file, dirs)
         obj = TW.make_objective(robot, boundary, cfg)

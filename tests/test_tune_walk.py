@@ -344,3 +344,41 @@ def test_frozen_leaves_stay_and_the_others_are_tuned(tmp_path):
         tune.main(base + ["--freeze", "replan"])  # only a leaf with --tune-replan
     with pytest.raises(SystemExit, match="freeze: a leaf is named twice"):
         tune.main(base + ["--freeze", "k_xi", "k_xi"])
+
+
+def test_ensemble_validation_reads_medians_over_push_times(monkeypatch, tmp_path):
+    """--validate-ensemble K DT: K push times DT apart around the setting's (checked: in the
+    single support), read as one push-phase map, compared by each direction's median."""
+    from types import SimpleNamespace
+
+    from experiments import push_phase_map, tune, tune_mjx_walk as TM
+
+    assert TM.ensemble_times(0.05, 5, 0.003, 0.5) == [0.044, 0.047, 0.05, 0.053, 0.056]
+    assert TM.ensemble_times(0.25, 2, 0.01, 0.7) == [0.245, 0.255]
+    for k, dt in ((1, 0.01), (2.5, 0.01), (3, 0.0), (3, float("nan"))):
+        with pytest.raises(ValueError, match="^validate_ensemble: K >= 2"):
+            TM.ensemble_times(0.05, k, dt, 0.5)
+    with pytest.raises(ValueError, match=r"^validate_ensemble: the push times .* single support \[0, 0.5\)"):
+        TM.ensemble_times(0.05, 3, 0.1, 0.5)
+    before = {"directions_deg": [0.0, 180.0], "ankle+step": [[10.0, 20.0], [12.0, 30.0], [11.0, 10.0]]}
+    after = {"directions_deg": [0.0, 180.0], "ankle+step": [[13.0, 20.0], [9.0, 26.0], [12.0, 22.0]]}
+    e = TM.compare_ensemble(before, after, [0.04, 0.05, 0.06])
+    assert e["before"]["ankle+step"] == [11.0, 20.0] and e["after"]["ankle+step"] == [12.0, 22.0]  # medians
+    assert e["worst_change_ns"] == 1.0 and e["area_ratio"] == pytest.approx((144 + 484) / (121 + 400))
+    assert e["per_time"]["area_ratio"][0] == pytest.approx((169 + 400) / (100 + 400))
+    seen = []
+    monkeypatch.setattr(push_phase_map, "main", lambda argv: seen.append(argv) or
+                        {"directions_deg": [0.0], "max_push_ns": {"ankle+step": [[1.0], [2.0]]}})
+    ns = SimpleNamespace(robot="toro", mjcf=None, validate_refine="full", replan=None, deterministic=True)
+    got = TM.ensemble_sweep(ns, "r.json", "out", 4, [0.245, 0.255], ["--t-ss", "0.7", "--t-ds", "0.2"])
+    assert got["ankle+step"] == [[1.0], [2.0]]
+    argv = seen[0]
+    assert argv[argv.index("--push-times") + 1] == "0.245,0.255" and "--push-time" not in argv
+    for opt, val in (("--t-ss", "0.7"), ("--params", "r.json"), ("--refine", "full"), ("--directions", "4")):
+        assert argv[argv.index(opt) + 1] == val, opt
+    assert "--deterministic" in argv
+    base = ["--backend", "mjx-walk", "--gradient", "smoothed", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="validate_ensemble: K >= 2"):
+        tune.main(base + ["--validate-ensemble", "1", "0.003"])
+    with pytest.raises(SystemExit, match="validate_ensemble: the push times"):  # the held-out gait's 0.25 s + 0.45 s
+        tune.main(base + ["--validate-ensemble", "3", "0.45"])
