@@ -228,8 +228,9 @@ def freeze(obj: WalkObjective, theta, names):
     """The objective over the leaves of ``theta`` not in ``names``, those in ``names`` held
     at their values in ``theta`` (e.g. leaves known to trade one push sector for another).
     Returns (objective, the free leaves of theta); :func:`tune` on them returns the whole
-    theta, and its log exports every parameter. Fewer leaves also make the smoothed
-    gradient's estimate less noisy (its variance grows with the dimension)."""
+    theta, and its log exports every parameter. Fewer leaves also cost less: forward mode
+    carries one tangent per free leaf, and the smoothed gradient's estimate is less noisy
+    (its variance grows with the dimension)."""
     check_freeze(names, list(theta))
     fixed = {**obj.fixed, **{k: jnp.asarray(theta[k], obj.dtype) for k in names}}
     free = {k: v for k, v in theta.items() if k not in fixed}
