@@ -80,6 +80,10 @@ class WalkTuneConfig(NamedTuple):
     replan: float = 0.0  # the walk's GeneratorParams.replan (0: the paper's; not tuned)
     t_ss: float | None = None  # [s] the walk's single / double support (None: the robot's)
     t_ds: float | None = None
+    # [s] offsets of the push start around push_time: each boundary push runs at every one
+    # (:func:`jitter_offsets`); the ladder's J is then the mean over them, the ensemble a
+    # ``--validate-ensemble`` reading takes the median of. (): one push time
+    push_jitter: tuple = ()
 
 
 SMALL_CONFIG = WalkTuneConfig(directions=1, factors=(1.0,), small_factor=0.0, push_step=1, horizon=0.3, n_steps=4)
@@ -121,29 +125,35 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
         base = base._replace(gen=base.gen._replace(replan=cfg.replan))
     gait = base.gen.gait
     check_push_setting(feet, cfg.push_step, cfg.push_time, float(gait.t_ss), cfg.push_duration, cfg.horizon)
+    offsets = tuple(float(o) for o in cfg.push_jitter) or (0.0,)
+    if not (np.all(np.isfinite(offsets)) and 0 <= cfg.push_time + min(offsets)
+            and cfg.push_time + max(offsets) < float(gait.t_ss)):
+        raise ValueError(f"push_jitter: the push times {cfg.push_time:g} s + {list(offsets)} must lie in the single "
+                         f"support [0, {float(gait.t_ss):g}) s")
     dtype = d0.qpos.dtype
     dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
     boundary = np.broadcast_to(np.asarray(boundary_ns, float), (cfg.directions,))
     if cfg.ladder:
         check_ladder(cfg.ladder)
         check_w_worst(cfg.w_worst)
-        big = [(d, f * j) for d, j in zip(dirs, boundary) for f in cfg.ladder]  # direction-major
+        big = [(d, f * j, o) for d, j in zip(dirs, boundary) for f in cfg.ladder for o in offsets]  # direction-major
     else:
-        big = [(d, f * j) for f in cfg.factors for d, j in zip(dirs, boundary)]
-    small = [(d, cfg.small_factor * j) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
+        big = [(d, f * j, o) for f in cfg.factors for d, j in zip(dirs, boundary) for o in offsets]
+    small = [(d, cfg.small_factor * j, 0.0) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
     rows = big + small
     is_small = np.array([False] * len(big) + [True] * len(small))
     t_push = gait.single_support_start(cfg.push_step) + cfg.push_time
-    n_ticks = int(round((t_push + cfg.horizon) / float(robot.mj.opt.timestep)))
+    n_ticks = int(round((t_push + max(offsets + (0.0,)) + cfg.horizon) / float(robot.mj.opt.timestep)))
     dirs_rad = jnp.asarray(np.deg2rad([r[0] for r in rows]), dtype)
     imps = jnp.asarray([r[1] for r in rows], dtype)
+    t_pushes = jnp.asarray([t_push + r[2] for r in rows], dtype)
     feet_j = jnp.asarray(feet, dtype)
     small_j = jnp.asarray(is_small)
     boundary_j = jnp.asarray(boundary, dtype)
     cast = lambda x: jnp.asarray(x, dtype)
 
-    def one(params, direction, impulse):
-        p = params._replace(push=Push(direction, impulse, cast(t_push), cast(cfg.push_duration)))
+    def one(params, direction, impulse, t_start):
+        p = params._replace(push=Push(direction, impulse, t_start, cast(cfg.push_duration)))
         res, _ = W.rollout(robot, p, feet_j, n_ticks, d0, record=False)
         se2 = jnp.square(res.xi_err_rms) * res.ok_ticks
         ebar = jnp.sqrt((se2 + (n_ticks - res.ok_ticks) * cfg.err_cap**2) / n_ticks)
@@ -153,16 +163,16 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     def value(theta):
         theta = {k: cast(v) for k, v in theta.items()}
         params = apply_params(base, to_params(theta, robot))
-        ebar, change, fallen, t_fall = jax.vmap(one, in_axes=(None, 0, 0))(params, dirs_rad, imps)
+        ebar, change, fallen, t_fall = jax.vmap(one, in_axes=(None, 0, 0, 0))(params, dirs_rad, imps, t_pushes)
         # each push's share of the loss (their sum is the loss; the gradient check reads them)
         small_terms = cfg.w_dev * change / cfg.dev_scale / max(1, len(small))
         dev = jnp.sum(jnp.where(small_j, change, 0.0)) / max(1, len(small))
         extra = {}
         if cfg.ladder:  # the boundary pushes' share is not per push: their terms are 0
             n_big = len(big)
-            credit = cfg.fall_credit * jnp.clip((t_fall[:n_big] - t_push) / cfg.horizon, 0.0, 1.0)
+            credit = cfg.fall_credit * jnp.clip((t_fall[:n_big] - t_pushes[:n_big]) / cfg.horizon, 0.0, 1.0)
             survival = jnp.where(fallen[:n_big], credit, 1.0)
-            j_soft, robust = ladder_area(survival.reshape(cfg.directions, len(cfg.ladder)), boundary_j,
+            j_soft, robust = ladder_area(survival.reshape(cfg.directions, len(cfg.ladder), len(offsets)), boundary_j,
                                          cfg.ladder, cfg.w_worst)
             terms = jnp.where(small_j, small_terms, 0.0)
             extra = {"survival": survival, "j_soft": j_soft}
@@ -174,7 +184,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
                       "t_fall": t_fall, "terms": terms}
 
     pushes = {"direction_deg": [float(r[0]) for r in rows], "impulse_ns": [float(r[1]) for r in rows],
-              "small": is_small.tolist()}
+              "small": is_small.tolist(), **({"push_offset_s": [r[2] for r in rows]} if cfg.push_jitter else {})}
     return WalkObjective(value, robot, base, cfg, pushes, dtype)
 
 
@@ -249,6 +259,15 @@ def check_ladder(ladder) -> None:
         raise ValueError(f"ladder: must be ascending factors > 0 of the boundary, got {tuple(ladder)}")
 
 
+def jitter_offsets(k, dt, field: str = "push_jitter") -> tuple:
+    """``k`` push-start offsets [s], ``dt`` apart and centred on 0 (the objective's
+    ``push_jitter``, a validation ensemble's); ValueError naming ``field`` unless k >= 2 is
+    an integer and dt > 0."""
+    if not (np.isfinite(k) and float(k) == int(k) and k >= 2 and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"{field}: K >= 2 push times and a spacing DT > 0 [s], got {k:g} {dt:g}")
+    return tuple(round(float(o), 9) for o in (np.arange(int(k)) - (int(k) - 1) / 2.0) * dt)
+
+
 def check_w_worst(w_worst) -> None:
     """ValueError naming ``w_worst`` unless it is a finite weight >= 0."""
     if not (np.isfinite(w_worst) and w_worst >= 0):
@@ -258,15 +277,17 @@ def check_w_worst(w_worst) -> None:
 def ladder_area(survival, boundary, ladder, w_worst: float = 1.0):
     """The soft maximum recoverable push per direction and the ladder loss.
 
-    survival: (D, K) in [0, 1], rung k of direction d at ``ladder[k] x boundary[d]``;
-    boundary: (D,) [N s]; ladder: (K,) ascending factors. Returns (J (D,) [N s], loss)
-    with J_d = b_d sum_k (f_k - f_{k-1}) prod_{i<=k} s_{d,i} (f_{-1} = 0): for 0/1
-    survival exactly the last rung below the first failure, as the sweep reports, and
+    survival: (D, K) in [0, 1], rung k of direction d at ``ladder[k] x boundary[d]``, or
+    (D, K, T) over T push times; boundary: (D,) [N s]; ladder: (K,) ascending factors.
+    Returns (J (D,) [N s], loss) with J_d = b_d sum_k (f_k - f_{k-1}) prod_{i<=k} s_{d,i}
+    (f_{-1} = 0; over T push times the mean of each time's J): for 0/1 survival exactly the
+    last rung below the first failure, as the sweep reports, and
     loss = -log(mean J^2 / mean b^2) + w_worst mean relu(1 - J / b)."""
     f = jnp.asarray(ladder, survival.dtype)
     df = jnp.diff(jnp.concatenate([jnp.zeros(1, f.dtype), f]))
-    alive = jnp.cumprod(survival, axis=1)
-    j = boundary * jnp.sum(df * alive, axis=1)
+    s = survival if survival.ndim == 3 else survival[..., None]
+    alive = jnp.cumprod(s, axis=1)
+    j = boundary * jnp.mean(jnp.sum(df[:, None] * alive, axis=1), axis=-1)
     ratio = jnp.mean(j**2) / jnp.mean(boundary**2)
     tiny = jnp.finfo(survival.dtype).tiny
     shortfall = jnp.mean(jax.nn.relu(1.0 - j / jnp.maximum(boundary, tiny)))

@@ -88,6 +88,10 @@ def parse(argv=None):
                          "setting")
     ap.add_argument("--aux-boundary", action="append", default=None, metavar="RESULTS_JSON",
                     help="mjx-walk: the measured walking Fig. 5 results of each --aux-setting (in order)")
+    ap.add_argument("--push-jitter", type=float, nargs=2, default=None, metavar=("K", "DT"),
+                    help="mjx-walk: run each boundary push of the objective at K push start times DT s apart around "
+                         "the setting's (every walk); the ladder's soft maximum is then the mean over them, the "
+                         "ensemble --validate-ensemble reads (K times the boundary rollouts)")
     ap.add_argument("--freeze", nargs="+", default=None, metavar="LEAF",
                     help="mjx-walk: hold these leaves at their start values (of --init-params or the robot's "
                          "defaults) and tune the others; leaves: foot_l foot_w k_xi vel_mix k_rot sw_frac, and replan "

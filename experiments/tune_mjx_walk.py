@@ -57,18 +57,13 @@ def ensemble_times(push_time: float, k, dt, t_ss: float) -> list:
     """``k`` push start times [s], ``dt`` apart, centred on ``push_time``: the ensemble a
     validation reads each direction over (ValueError naming ``validate_ensemble`` unless
     k >= 2, dt > 0 and every time lies in the single support [0, t_ss))."""
-    check_ensemble(k, dt)
-    times = push_time + (np.arange(int(k)) - (int(k) - 1) / 2.0) * dt
+    from dcmjax.tune_walk import jitter_offsets
+
+    times = push_time + np.asarray(jitter_offsets(k, dt, "validate_ensemble"))
     if times[0] < 0 or times[-1] >= t_ss:
         raise ValueError(f"validate_ensemble: the push times {np.round(times, 4).tolist()} s must lie in the single "
                          f"support [0, {t_ss:g}) s; take fewer or closer ones")
     return [round(float(t), 6) for t in times]
-
-
-def check_ensemble(k, dt) -> None:
-    """ValueError naming ``validate_ensemble`` unless K is an integer >= 2 and DT > 0 [s]."""
-    if not (np.isfinite(k) and float(k) == int(k) and k >= 2 and np.isfinite(dt) and dt > 0):
-        raise ValueError(f"validate_ensemble: K >= 2 push times and a spacing DT > 0 [s], got {k:g} {dt:g}")
 
 
 def ensemble_sweep(a, params_file: str | None, out: str, directions: int, times, setting=()) -> dict:
@@ -226,7 +221,9 @@ def main_mjx_walk(a):
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
             TW.check_w_worst(a.w_worst)
         if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
-            check_ensemble(*a.validate_ensemble)
+            TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
+        if a.push_jitter is not None:
+            TW.jitter_offsets(*a.push_jitter)
         if a.freeze:
             TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ()))
         robot = load(a)
@@ -246,6 +243,8 @@ def main_mjx_walk(a):
             cfg = cfg._replace(ladder=tuple(a.ladder))
         if a.w_worst is not None:
             cfg = cfg._replace(w_worst=float(a.w_worst))
+        if a.push_jitter is not None:
+            cfg = cfg._replace(push_jitter=TW.jitter_offsets(*a.push_jitter))
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
@@ -297,6 +296,8 @@ def main_mjx_walk(a):
     for k in ("t_ss", "t_ds"):  # likewise: the robot's gait
         if objective.get(k) is None:
             objective.pop(k, None)
+    if not cfg.push_jitter:  # likewise: one push time
+        objective.pop("push_jitter")
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,

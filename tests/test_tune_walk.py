@@ -382,3 +382,40 @@ def test_ensemble_validation_reads_medians_over_push_times(monkeypatch, tmp_path
         tune.main(base + ["--validate-ensemble", "1", "0.003"])
     with pytest.raises(SystemExit, match="validate_ensemble: the push times"):  # the held-out gait's 0.25 s + 0.45 s
         tune.main(base + ["--validate-ensemble", "3", "0.45"])
+
+
+def test_push_jitter_runs_each_boundary_push_at_every_offset(tmp_path):
+    """push_jitter: every boundary push runs at each push start offset (the fall times follow
+    the push times), J is the mean over the offsets of each one's J, and offsets that leave
+    the single support are named; --push-jitter K DT is checked before the robot loads."""
+    from experiments import tune
+
+    assert TW.jitter_offsets(3, 0.004) == (-0.004, 0.0, 0.004)
+    cfg = TW.SMALL_CONFIG._replace(ladder=(1.0, 10.0), horizon=0.6, push_jitter=(-0.03, 0.03))
+    obj = TW.make_objective(load_robot("toro"), [30.0], cfg)
+    assert obj.pushes["impulse_ns"] == [30.0, 30.0, 300.0, 300.0]
+    assert obj.pushes["push_offset_s"] == [-0.03, 0.03, -0.03, 0.03]
+    loss, aux = jax.jit(obj.value)(TW.from_params(obj.robot))
+    s, t_fall = np.asarray(aux["survival"]), np.asarray(aux["t_fall"])
+    assert s[0] == s[1] == 1.0 and bool(aux["fallen"][2]) and bool(aux["fallen"][3]), (s, aux["fallen"])
+    assert t_fall[3] > t_fall[2]  # the later push, the later fall
+    assert float(aux["j_soft"][0]) == pytest.approx(30.0 + 270.0 * (s[2] + s[3]) / 2, rel=1e-6)
+    with pytest.raises(ValueError, match=r"^push_jitter: the push times .* single support"):
+        TW.make_objective("toro", [30.0], cfg._replace(push_jitter=(-0.1, 0.1)))
+    for k, dt in ((1, 0.01), (3, -0.01), (2.5, 0.01)):
+        with pytest.raises(ValueError, match="^push_jitter: K >= 2"):
+            TW.jitter_offsets(k, dt)
+    with pytest.raises(SystemExit, match="push_jitter: K >= 2"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--push-jitter", "1", "0.01", "--out", str(tmp_path)])
+
+
+@given(s=st.lists(st.floats(0.0, 1.0), min_size=12, max_size=12))
+def test_ladder_area_over_push_times_is_the_mean_of_each_times(s):
+    """(D, K, T) survival: J is the mean over T of each time's (D, K) J; T = 1 is the (D, K) case."""
+    jnp = jax.numpy
+    surv = jnp.asarray(np.reshape(s, (2, 3, 2)))
+    b, ladder = jnp.asarray([20.0, 35.0]), (0.8, 1.0, 1.2)
+    j, _ = TW.ladder_area(surv, b, ladder)
+    per_time = [TW.ladder_area(surv[:, :, t], b, ladder)[0] for t in range(2)]
+    np.testing.assert_allclose(j, (per_time[0] + per_time[1]) / 2, rtol=1e-12)
+    np.testing.assert_array_equal(TW.ladder_area(surv[:, :, :1], b, ladder)[0], per_time[0])
