@@ -126,8 +126,8 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     gait = base.gen.gait
     check_push_setting(feet, cfg.push_step, cfg.push_time, float(gait.t_ss), cfg.push_duration, cfg.horizon)
     offsets = tuple(float(o) for o in cfg.push_jitter) or (0.0,)
-    if not (np.all(np.isfinite(offsets)) and 0 <= cfg.push_time + min(offsets)
-            and cfg.push_time + max(offsets) < float(gait.t_ss)):
+    if cfg.push_jitter and not (np.all(np.isfinite(offsets)) and 0 <= cfg.push_time + min(offsets)
+                                and cfg.push_time + max(offsets) < float(gait.t_ss)):
         raise ValueError(f"push_jitter: the push times {cfg.push_time:g} s + {list(offsets)} must lie in the single "
                          f"support [0, {float(gait.t_ss):g}) s")
     dtype = d0.qpos.dtype

@@ -264,8 +264,8 @@ def main_mjx_walk(a):
             theta0 = TW.with_replan_leaf(theta0, a.tune_replan)
         if a.validate_ensemble is not None:  # checked now, not after the tuning
             k, dt = a.validate_ensemble
-            t_ss_fig5 = cfg.t_ss if cfg.t_ss is not None else float(robot.defaults["t_ss"])
-            a.ensemble_times = {"validation": ensemble_times(cfg.push_time, k, dt, t_ss_fig5)}
+            # the validation sweeps run the robot's own gait, pushed cfg.push_time into its single support
+            a.ensemble_times = {"validation": ensemble_times(cfg.push_time, k, dt, float(robot.defaults["t_ss"]))}
             if not a.no_heldout:
                 a.ensemble_times["heldout"] = ensemble_times(a.heldout[2], k, dt, a.heldout[0])
         dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
