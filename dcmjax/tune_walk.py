@@ -126,10 +126,8 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     gait = base.gen.gait
     check_push_setting(feet, cfg.push_step, cfg.push_time, float(gait.t_ss), cfg.push_duration, cfg.horizon)
     offsets = tuple(float(o) for o in cfg.push_jitter) or (0.0,)
-    if cfg.push_jitter and not (np.all(np.isfinite(offsets)) and 0 <= cfg.push_time + min(offsets)
-                                and cfg.push_time + max(offsets) < float(gait.t_ss)):
-        raise ValueError(f"push_jitter: the push times {cfg.push_time:g} s + {list(offsets)} must lie in the single "
-                         f"support [0, {float(gait.t_ss):g}) s")
+    if cfg.push_jitter:
+        check_push_times(cfg.push_time + np.asarray(offsets), float(gait.t_ss), "push_jitter")
     dtype = d0.qpos.dtype
     dirs = np.arange(cfg.directions) * 360.0 / cfg.directions
     boundary = np.broadcast_to(np.asarray(boundary_ns, float), (cfg.directions,))
@@ -143,7 +141,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     rows = big + small
     is_small = np.array([False] * len(big) + [True] * len(small))
     t_push = gait.single_support_start(cfg.push_step) + cfg.push_time
-    n_ticks = int(round((t_push + max(offsets + (0.0,)) + cfg.horizon) / float(robot.mj.opt.timestep)))
+    n_ticks = int(round((t_push + max(0.0, *offsets) + cfg.horizon) / float(robot.mj.opt.timestep)))
     dirs_rad = jnp.asarray(np.deg2rad([r[0] for r in rows]), dtype)
     imps = jnp.asarray([r[1] for r in rows], dtype)
     t_pushes = jnp.asarray([t_push + r[2] for r in rows], dtype)
@@ -266,6 +264,15 @@ def jitter_offsets(k, dt, field: str = "push_jitter") -> tuple:
     if not (np.isfinite(k) and float(k) == int(k) and k >= 2 and np.isfinite(dt) and dt > 0):
         raise ValueError(f"{field}: K >= 2 push times and a spacing DT > 0 [s], got {k:g} {dt:g}")
     return tuple(round(float(o), 9) for o in (np.arange(int(k)) - (int(k) - 1) / 2.0) * dt)
+
+
+def check_push_times(times, t_ss: float, field: str) -> None:
+    """ValueError naming ``field`` unless every push start time [s] (relative to the start
+    of the pushed single support) is finite and lies in that single support [0, t_ss)."""
+    t = np.asarray(times, float)
+    if not (np.all(np.isfinite(t)) and t.min() >= 0 and t.max() < t_ss):
+        raise ValueError(f"{field}: the push times {np.round(t, 4).tolist()} s must lie in the single support "
+                         f"[0, {t_ss:g}) s; take fewer or closer ones")
 
 
 def check_w_worst(w_worst) -> None:

@@ -57,12 +57,10 @@ def ensemble_times(push_time: float, k, dt, t_ss: float) -> list:
     """``k`` push start times [s], ``dt`` apart, centred on ``push_time``: the ensemble a
     validation reads each direction over (ValueError naming ``validate_ensemble`` unless
     k >= 2, dt > 0 and every time lies in the single support [0, t_ss))."""
-    from dcmjax.tune_walk import jitter_offsets
+    from dcmjax.tune_walk import check_push_times, jitter_offsets
 
     times = push_time + np.asarray(jitter_offsets(k, dt, "validate_ensemble"))
-    if times[0] < 0 or times[-1] >= t_ss:
-        raise ValueError(f"validate_ensemble: the push times {np.round(times, 4).tolist()} s must lie in the single "
-                         f"support [0, {t_ss:g}) s; take fewer or closer ones")
+    check_push_times(times, t_ss, "validate_ensemble")
     return [round(float(t), 6) for t in times]
 
 
