@@ -19,14 +19,15 @@ def make_optimizer(lr: float = 0.05):
 
 
 def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: str, postfix=(), progress: bool = True,
-               on_step=None, resume=None):
+               on_step=None, resume=None, rank=None):
     """The loop every tuner shares: ``update(theta, opt_state) -> (theta, opt_state, loss,
     grad_norm, aux)`` per step, ``entry(step, loss, grad_norm, aux, theta, wall_s)`` makes
     the log line for the theta at the start of that step, ``final_entry(theta)`` the last
     one. ``on_step(log, theta, opt_state)``, if given, is called after every step with the
     next theta and optimizer state (a checkpoint: pass them back as ``resume = (log, theta,
     opt_state)`` to go on after a kill, see :func:`checkpoint_leaves`). Returns (the logged
-    theta with the lowest loss, log)."""
+    theta with the lowest loss, log); ``rank(entry)``, if given, orders the log entries
+    instead (the lowest wins), e.g. ``(constraint violation, loss)``."""
     log = []
     if resume is not None:
         log, theta, opt_state = list(resume[0]), resume[1], resume[2]
@@ -49,7 +50,8 @@ def optax_loop(update, theta, opt_state, steps: int, entry, final_entry, desc: s
         if on_step is not None:
             on_step(log, theta, opt_state)
     log.append(final_entry(theta))
-    best = min(range(len(log)), key=lambda i: log[i]["loss"])
+    rank = (lambda e: e["loss"]) if rank is None else rank
+    best = min(range(len(log)), key=lambda i: rank(log[i]))
     dtype = jax.tree_util.tree_leaves(theta)[0].dtype
     return {k: jnp.asarray(v, dtype) for k, v in log[best]["theta"].items()}, log
 

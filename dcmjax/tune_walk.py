@@ -36,7 +36,9 @@ level below the first failure" with partial credit for falling later. Loss:
 ``-log(mean J^2 / mean b^2) + w_worst mean relu(1 - J/b) + w_dev small term``, the
 negative log area ratio plus the shortfall below the measured boundary (the "no direction
 worse" aim). It is piecewise constant in theta (falls move by ticks), so it has a gradient
-only after Gaussian smoothing (:mod:`dcmjax.smoothed_grad`).
+only after Gaussian smoothing (:mod:`dcmjax.smoothed_grad`). With ``max_drop`` a guard
+of the aim joins it: a push per direction at b - max_drop that must stand
+(:func:`dcmjax.ladder.floor_penalty`), and :func:`tune` returns the best step that keeps it.
 
 **Gradients by forward mode** (``jax.jacfwd``, 7 tangents): cost about (1 + 7 / 3) x the
 primal per step with O(1) memory in the horizon, exact, and available whatever the
@@ -54,7 +56,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .ladder import check_ladder, check_max_drop, check_w_worst, floor_penalty, ladder_area  # noqa: F401
 from .sim.common import Push
+from .sweep import SweepConfig
 from .walk_params import (K_MAX, K_MIN, NAMES, SW_MAX, SW_MIN, apply_params, export_params,  # noqa: F401
                           from_params, load_params_for, to_params, with_replan_leaf)
 
@@ -77,6 +81,11 @@ class WalkTuneConfig(NamedTuple):
     ladder: tuple = ()
     fall_credit: float = 0.5  # ladder: a fall at the horizon's end counts as this much survival
     w_worst: float = 1.0  # ladder: weight of the shortfall below the measured boundary
+    # ladder: [N s] guard "no direction below its boundary by more than this": one more push per
+    # direction at b - max_drop, whose falls are an exact penalty (:func:`floor_penalty`);
+    # :func:`tune` returns the best step where every such push stands. None: no guard
+    max_drop: float | None = None
+    guard_levels: int = 1  # the guard's pushes per direction: b - max_drop - k x the sweep's resolution, k < this
     replan: float = 0.0  # the walk's GeneratorParams.replan (0: the paper's; not tuned)
     t_ss: float | None = None  # [s] the walk's single / double support (None: the robot's)
     t_ds: float | None = None
@@ -134,12 +143,18 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     if cfg.ladder:
         check_ladder(cfg.ladder)
         check_w_worst(cfg.w_worst)
+        check_max_drop(cfg.max_drop, cfg.guard_levels)
         big = [(d, f * j, o) for d, j in zip(dirs, boundary) for f in cfg.ladder for o in offsets]  # direction-major
     else:
         big = [(d, f * j, o) for f in cfg.factors for d, j in zip(dirs, boundary) for o in offsets]
+    guard = []
+    if cfg.ladder and cfg.max_drop is not None:
+        res = SweepConfig().resolution  # [N s] the strict sweep's level spacing
+        guard = [(d, max(j - cfg.max_drop - k * res, 0.0), o) for d, j in zip(dirs, boundary)
+                 for k in range(cfg.guard_levels) for o in offsets]  # direction-major
     small = [(d, cfg.small_factor * j, 0.0) for d, j in zip(dirs, boundary)] if cfg.small_factor > 0 else []
-    rows = big + small
-    is_small = np.array([False] * len(big) + [True] * len(small))
+    rows = big + guard + small
+    is_small = np.array([False] * (len(big) + len(guard)) + [True] * len(small))
     t_push = gait.single_support_start(cfg.push_step) + cfg.push_time
     n_ticks = int(round((t_push + max(0.0, *offsets) + cfg.horizon) / float(robot.mj.opt.timestep)))
     dirs_rad = jnp.asarray(np.deg2rad([r[0] for r in rows]), dtype)
@@ -167,13 +182,19 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
         dev = jnp.sum(jnp.where(small_j, change, 0.0)) / max(1, len(small))
         extra = {}
         if cfg.ladder:  # the boundary pushes' share is not per push: their terms are 0
-            n_big = len(big)
-            credit = cfg.fall_credit * jnp.clip((t_fall[:n_big] - t_pushes[:n_big]) / cfg.horizon, 0.0, 1.0)
-            survival = jnp.where(fallen[:n_big], credit, 1.0)
+            n_big, n_guard = len(big), len(guard)
+            credit = cfg.fall_credit * jnp.clip((t_fall - t_pushes) / cfg.horizon, 0.0, 1.0)
+            surv_all = jnp.where(fallen, credit, 1.0)
+            survival = surv_all[:n_big]
             j_soft, robust = ladder_area(survival.reshape(cfg.directions, len(cfg.ladder), len(offsets)), boundary_j,
                                          cfg.ladder, cfg.w_worst)
             terms = jnp.where(small_j, small_terms, 0.0)
             extra = {"survival": survival, "j_soft": j_soft}
+            if guard:  # the floor pushes: every fall there is a violation of the guard
+                shape = (cfg.directions, cfg.guard_levels, len(offsets))
+                robust = robust + floor_penalty(surv_all[n_big:n_big + n_guard].reshape(shape))
+                # per direction: the floor pushes that fall (a fraction where some push times fall)
+                extra["floor_fallen"] = jnp.sum(jnp.mean(fallen[n_big:n_big + n_guard].reshape(shape), axis=-1), axis=-1)
         else:
             terms = jnp.where(small_j, small_terms, jnp.log1p(ebar / cfg.err_scale) / max(1, len(big)))
             robust = jnp.sum(jnp.where(small_j, 0.0, terms))
@@ -182,7 +203,8 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
                       "t_fall": t_fall, "terms": terms}
 
     pushes = {"direction_deg": [float(r[0]) for r in rows], "impulse_ns": [float(r[1]) for r in rows],
-              "small": is_small.tolist(), **({"push_offset_s": [r[2] for r in rows]} if cfg.push_jitter else {})}
+              "small": is_small.tolist(), **({"push_offset_s": [r[2] for r in rows]} if cfg.push_jitter else {}),
+              **({"floor": [len(big) <= i < len(big) + len(guard) for i in range(len(rows))]} if guard else {})}
     return WalkObjective(value, robot, base, cfg, pushes, dtype)
 
 
@@ -250,13 +272,6 @@ def freeze(obj: WalkObjective, theta, names):
     return obj._replace(value=value, fixed=fixed), free
 
 
-def check_ladder(ladder) -> None:
-    """ValueError naming ``ladder`` unless it is ascending factors > 0."""
-    f = np.asarray(ladder, float)
-    if f.ndim != 1 or f.size < 1 or not np.all(np.isfinite(f)) or f[0] <= 0 or np.any(np.diff(f) <= 0):
-        raise ValueError(f"ladder: must be ascending factors > 0 of the boundary, got {tuple(ladder)}")
-
-
 def jitter_offsets(k, dt, field: str = "push_jitter") -> tuple:
     """``k`` push-start offsets [s], ``dt`` apart and centred on 0 (the objective's
     ``push_jitter``, a validation ensemble's); ValueError naming ``field`` unless k >= 2 is
@@ -273,32 +288,6 @@ def check_push_times(times, t_ss: float, field: str) -> None:
     if not (np.all(np.isfinite(t)) and t.min() >= 0 and t.max() < t_ss):
         raise ValueError(f"{field}: the push times {np.round(t, 4).tolist()} s must lie in the single support "
                          f"[0, {t_ss:g}) s; take fewer or closer ones")
-
-
-def check_w_worst(w_worst) -> None:
-    """ValueError naming ``w_worst`` unless it is a finite weight >= 0."""
-    if not (np.isfinite(w_worst) and w_worst >= 0):
-        raise ValueError(f"w_worst: must be finite and >= 0, got {w_worst:g}")
-
-
-def ladder_area(survival, boundary, ladder, w_worst: float = 1.0):
-    """The soft maximum recoverable push per direction and the ladder loss.
-
-    survival: (D, K) in [0, 1], rung k of direction d at ``ladder[k] x boundary[d]``, or
-    (D, K, T) over T push times; boundary: (D,) [N s]; ladder: (K,) ascending factors.
-    Returns (J (D,) [N s], loss) with J_d = b_d sum_k (f_k - f_{k-1}) prod_{i<=k} s_{d,i}
-    (f_{-1} = 0; over T push times the mean of each time's J): for 0/1 survival exactly the
-    last rung below the first failure, as the sweep reports, and
-    loss = -log(mean J^2 / mean b^2) + w_worst mean relu(1 - J / b)."""
-    f = jnp.asarray(ladder, survival.dtype)
-    df = jnp.diff(jnp.concatenate([jnp.zeros(1, f.dtype), f]))
-    s = survival if survival.ndim == 3 else survival[..., None]
-    alive = jnp.cumprod(s, axis=1)
-    j = boundary * jnp.mean(jnp.sum(df[:, None] * alive, axis=1), axis=-1)
-    ratio = jnp.mean(j**2) / jnp.mean(boundary**2)
-    tiny = jnp.finfo(survival.dtype).tiny
-    shortfall = jnp.mean(jax.nn.relu(1.0 - j / jnp.maximum(boundary, tiny)))
-    return j, -jnp.log(jnp.maximum(ratio, tiny)) + w_worst * shortfall
 
 
 def value_and_jacfwd(obj: WalkObjective):
@@ -353,6 +342,9 @@ def _entry(obj):
                 "robust": float(aux["robust"]), "deviation_m": float(aux["deviation"]),
                 "fallen": int(np.sum(np.asarray(aux["fallen"]))),
                 **({"area_soft": float(np.pi * np.mean(np.asarray(aux["j_soft"]) ** 2))} if "j_soft" in aux else {}),
+                **({"j_soft_ns": np.asarray(aux["j_soft"]).tolist(),
+                    "floor_falls": float(np.sum(np.asarray(aux["floor_fallen"]))),
+                    "floor_fallen": np.asarray(aux["floor_fallen"]).tolist()} if "floor_fallen" in aux else {}),
                 **export_params(theta, obj.robot),
                 "theta": {k: float(v) for k, v in theta.items()}, "wall_s": wall}
 
@@ -365,7 +357,9 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
     ``checkpoint(doc)``, if given, gets after every step a JSON-ready dict (``log``,
     ``theta``, ``opt_state`` leaves); pass such a dict back as ``resume`` to go on from it.
     With a frozen objective (:func:`freeze`) ``theta0`` holds the free leaves and the
-    returned theta every leaf. Returns (best theta, log)."""
+    returned theta every leaf. Returns (best theta, log): the lowest loss, or with the
+    ladder's ``max_drop`` guard the lowest loss among the steps where every floor push (of
+    every setting) stands, the fewest falls there if none does."""
     import optax
 
     from .optim import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
@@ -394,5 +388,8 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
         loss, _, aux = vg(th)
         return entry(steps, loss, None, aux, th, 0.0)
 
+    rank = None
+    if obj.config.ladder and obj.config.max_drop is not None:
+        rank = lambda e: (e["floor_falls"], e["loss"])
     return optax_loop(update, theta, opt.init(theta), steps, entry, final_entry, "tune-mjx-walk",
-                      ("foot_length", "k_xi", "vel_mix"), progress, on_step, state)
+                      ("foot_length", "k_xi", "vel_mix"), progress, on_step, state, rank)

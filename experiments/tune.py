@@ -74,6 +74,14 @@ def parse(argv=None):
     ap.add_argument("--w-worst", type=float, default=None,
                     help="mjx-walk, --ladder: weight of the shortfall below the measured boundary, mean over the "
                          "directions of relu(1 - J/b) (default 1; larger guards the worst direction more)")
+    ap.add_argument("--max-drop", type=float, default=None, metavar="NS",
+                    help="mjx-walk, --ladder: guard the aim 'no direction more than NS N s worse': one more push per "
+                         "direction and setting at its measured boundary - NS, whose falls are an exact penalty in "
+                         "the loss; the result is the best step where all of them stand (default: no guard)")
+    ap.add_argument("--guard-levels", type=int, default=None, metavar="L",
+                    help="mjx-walk, --max-drop: L floor pushes per direction, 1 N s apart (the strict sweep's "
+                         "resolution) from boundary - NS down: the sweep reads the first failure, and a walking robot "
+                         "can fall at a smaller push and stand at a larger one (default 1)")
     ap.add_argument("--replan", type=float, default=None,
                     help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
                          "in [0, 1]); the tuned params carry it and every validation sweep runs with it")

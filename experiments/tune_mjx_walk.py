@@ -218,6 +218,12 @@ def main_mjx_walk(a):
             if a.ladder is None:
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
             TW.check_w_worst(a.w_worst)
+        if a.max_drop is not None:
+            if a.ladder is None:
+                raise ValueError("max_drop: guards the ladder objective's directions; pass --ladder too")
+            TW.check_max_drop(a.max_drop, 1 if a.guard_levels is None else a.guard_levels)
+        elif a.guard_levels is not None:
+            raise ValueError("guard_levels: the guard's floor pushes per direction; pass --max-drop too")
         if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
             TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
         if a.push_jitter is not None:
@@ -243,6 +249,8 @@ def main_mjx_walk(a):
             cfg = cfg._replace(w_worst=float(a.w_worst))
         if a.push_jitter is not None:
             cfg = cfg._replace(push_jitter=TW.jitter_offsets(*a.push_jitter))
+        if a.max_drop is not None:
+            cfg = cfg._replace(max_drop=float(a.max_drop), guard_levels=1 if a.guard_levels is None else a.guard_levels)
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
@@ -296,6 +304,9 @@ def main_mjx_walk(a):
             objective.pop(k, None)
     if not cfg.push_jitter:  # likewise: one push time
         objective.pop("push_jitter")
+    if cfg.max_drop is None:  # likewise: no guard
+        objective.pop("max_drop")
+        objective.pop("guard_levels")
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
@@ -345,6 +356,11 @@ def main_mjx_walk(a):
     doc = {"params": params, "params_before": {**TW.export_params(theta_all, robot), **walk}, "log": log, "config": config}
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
+    if cfg.max_drop is not None:  # the step tune() returned: the best where every floor push stands
+        k = min(range(len(log)), key=lambda i: (log[i]["floor_falls"], log[i]["loss"]))
+        print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
+              f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
+              f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}")
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "
           f"{ {k: round(v, 4) for k, v in params.items()} }; tuning {config['tune_wall_s']:.1f} s")
     if a.validate_directions > 0:

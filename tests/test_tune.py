@@ -117,3 +117,11 @@ def test_optax_loop_resumes_from_a_checkpoint_exactly():
     np.testing.assert_allclose([e["loss"] for e in resumed], [e["loss"] for e in full], rtol=1e-12)
     with pytest.raises(ValueError, match="checkpoint"):
         restore_leaves(opt.init(th), doc["opt_state"][:-1])
+    # rank: the lowest (violation, loss) wins over the lowest loss
+    viol = lambda e: max(0.0, e["theta"]["a"] - 0.25)  # a constraint a <= 0.25 the descent leaves
+    best, log = optax_loop(update, theta0, opt.init(theta0), 5, entry, final, "t", progress=False,
+                           rank=lambda e: (viol(e), e["loss"]))
+    ok = [e for e in log if viol(e) == 0.0]
+    assert ok and len(ok) < len(log) and min(e["loss"] for e in log) < min(e["loss"] for e in ok)
+    want = min(ok, key=lambda e: e["loss"])["theta"]
+    assert {n: float(v) for n, v in best.items()} == pytest.approx(want, rel=1e-6)

@@ -142,6 +142,46 @@ def test_ladder_loss_is_zero_at_the_boundary_and_counts_the_shortfall():
     assert float(loss) == pytest.approx(-math.log(ratio) + 2.0 * 0.1, rel=1e-12)
 
 
+@given(survival=st.lists(st.floats(0.0, 1.0), min_size=6, max_size=6))
+def test_floor_penalty_is_zero_iff_every_floor_push_stands(survival):
+    """The guard's penalty: sum over directions of 1 - the mean survival over push times;
+    0 exactly when every floor push stands, and a fall (survival <= fall_credit 0.5) costs
+    at least 0.5, more than a +60 % area earns; finite gradient everywhere."""
+    s = np.reshape(survival, (3, 2))
+    pen = float(TW.floor_penalty(jax.numpy.asarray(s)))
+    assert pen == pytest.approx(float(np.sum(1.0 - s.mean(axis=1))), rel=1e-12, abs=1e-12)
+    assert (pen == 0.0) == bool(np.all(s == 1.0))
+    one_fall = np.ones((3, 1))
+    one_fall[1, 0] = min(survival[0], 0.5)
+    assert float(TW.floor_penalty(jax.numpy.asarray(one_fall))) >= 0.5 > -math.log(1.6)
+    assert float(TW.floor_penalty(jax.numpy.asarray(s[:, 0]))) == pytest.approx(float(np.sum(1.0 - s[:, 0])))
+    levels = np.stack([s, np.ones_like(s)], axis=1)  # (D, L=2, T): a second level that stands adds nothing
+    assert float(TW.floor_penalty(jax.numpy.asarray(levels))) == pytest.approx(pen, rel=1e-12, abs=1e-12)
+    g = jax.grad(lambda x: TW.floor_penalty(x))(jax.numpy.asarray(s))
+    np.testing.assert_allclose(g, -0.5 * np.ones((3, 2)))
+
+
+def test_bad_max_drop_is_named_before_the_robot_loads(tmp_path):
+    from experiments import tune
+
+    with pytest.raises(SystemExit, match="max_drop: .*--ladder"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--max-drop", "2", "--out", str(tmp_path)])
+    for bad in ("0", "-1", "nan", "inf"):
+        with pytest.raises(SystemExit, match="max_drop: .*finite and > 0"):
+            tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--max-drop", bad,
+                       "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="^max_drop"):
+        TW.make_objective("toro", [30.0], TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=0.0))
+    with pytest.raises(SystemExit, match="guard_levels: .*--max-drop"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--guard-levels", "2",
+                   "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="guard_levels: .*integer >= 1"):
+        tune.main(["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--max-drop", "2",
+                   "--guard-levels", "0", "--out", str(tmp_path)])
+    with pytest.raises(ValueError, match="^guard_levels"):
+        TW.make_objective("toro", [30.0], TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=2.0, guard_levels=1.5))
+
+
 def test_bad_ladder_is_named_before_the_robot_loads(tmp_path):
     from experiments import tune
 
@@ -164,17 +204,20 @@ def test_bad_ladder_is_named_before_the_robot_loads(tmp_path):
 
 def test_ladder_objective_reads_survival_from_the_rollouts():
     """Three rungs of a forward push on the small setting: 15 and 30 N s stand, 300 N s falls
-    and earns partial credit for the time it stood; J and the loss follow ladder_area."""
-    cfg = TW.SMALL_CONFIG._replace(ladder=(0.5, 1.0, 10.0), horizon=0.6)
+    and earns partial credit for the time it stood; J and the loss (with the max_drop guard)
+    follow ladder_area."""
+    cfg = TW.SMALL_CONFIG._replace(ladder=(0.5, 1.0, 10.0), horizon=0.6, max_drop=2.0, guard_levels=2)
     obj = TW.make_objective(load_robot("toro"), [30.0], cfg)
-    assert obj.pushes["impulse_ns"] == [15.0, 30.0, 300.0]
+    assert obj.pushes["impulse_ns"] == [15.0, 30.0, 300.0, 28.0, 27.0]  # the guard's: b - max_drop - k N s
+    assert obj.pushes["floor"] == [False, False, False, True, True]
     loss, aux = jax.jit(obj.value)(TW.from_params(obj.robot))
     s = np.asarray(aux["survival"])
     assert s[0] == s[1] == 1.0 and 0.0 <= s[2] < cfg.fall_credit, s
     assert bool(aux["fallen"][2]) and not bool(aux["fallen"][0])
     assert float(aux["j_soft"][0]) == pytest.approx(30.0 + 270.0 * s[2], rel=1e-9)
     want = TW.ladder_area(jax.numpy.asarray(s[None]), jax.numpy.asarray([30.0]), cfg.ladder)[1]
-    assert float(loss) == pytest.approx(float(want), rel=1e-9)
+    assert float(loss) == pytest.approx(float(want), rel=1e-9)  # the floor push stands: no penalty
+    assert float(aux["floor_fallen"][0]) == 0.0 and not np.any(np.asarray(aux["fallen"][3:5]))
 
 
 def test_init_params_are_checked_before_the_tuner_builds(tmp_path):
@@ -419,3 +462,33 @@ def test_ladder_area_over_push_times_is_the_mean_of_each_times(s):
     per_time = [TW.ladder_area(surv[:, :, t], b, ladder)[0] for t in range(2)]
     np.testing.assert_allclose(j, (per_time[0] + per_time[1]) / 2, rtol=1e-12)
     np.testing.assert_array_equal(TW.ladder_area(surv[:, :, :1], b, ladder)[0], per_time[0])
+
+
+def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
+    """With max_drop, tune() ranks the steps by (floor falls, loss): a stand-in loss that
+    keeps falling as k_xi grows, whose floor push falls past k_xi = 0.3, gets back the best
+    step at or below 0.3, not the lowest loss; the log carries the guard's counts."""
+    import jax.numpy as jnp
+
+    r = load_robot("toro")
+
+    def value(theta):
+        loss = -theta["k_xi"]
+        fall = (theta["k_xi"] > 0.3).astype(jnp.float64)[None]
+        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": fall > 0, "j_soft": jnp.ones(1),
+                      "floor_fallen": fall}
+
+    cfg = TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=2.0)
+    obj = TW.WalkObjective(value, r, None, cfg, {}, jnp.float64)
+    theta0 = {k: (0.0 if k == "k_xi" else v) for k, v in TW.from_params(r).items()}
+    obj, free = TW.freeze(obj, theta0, tuple(k for k in TW.NAMES if k != "k_xi"))
+
+    def vg(th):
+        (loss, aux), g = jax.value_and_grad(obj.value, has_aux=True)(th)
+        return loss, g, aux
+
+    theta, log = TW.tune(obj, free, steps=8, lr=0.1, progress=False, vg=vg)
+    kept = [e for e in log if e["floor_falls"] == 0]
+    assert kept and len(kept) < len(log) and all(e["theta"]["k_xi"] <= 0.3 for e in kept)
+    assert float(theta["k_xi"]) == pytest.approx(max(e["theta"]["k_xi"] for e in kept))
+    assert min(e["loss"] for e in log) < min(e["loss"] for e in kept)
