@@ -240,6 +240,7 @@ def main(argv=None):
                           "one_shape")}
     extra = {k: list(v) if isinstance(v, tuple) else v for k, v in extra.items()}
     drop_unset_options(extra, a)
+    dtype = record_precision(extra)
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
@@ -251,7 +252,7 @@ def main(argv=None):
         res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
         bound, bound_timing = bounds.result()
     timing = dict(timed.summary(), setup_s=t_setup)
-    doc = write_results(a.out, cfg, res, bound, {**extra, "timing": timing},
+    doc = write_results(a.out, cfg, res, bound, {**extra, "dtype": dtype, "timing": timing},
                         extra_bounds=None if bound_timing is None else {"bound_timing_ns": bound_timing})
     from dcmjax.plot import polar_plot
 
@@ -338,6 +339,20 @@ def drop_unset_options(extra: dict, a) -> None:
         extra.pop("replan", None)
     if not getattr(a, "deterministic", False):
         extra.pop("deterministic", None)
+
+
+def record_precision(extra: dict, x64: bool | None = None) -> str:
+    """The rollouts' precision (``x64``: JAX's ``jax_enable_x64`` if None), put into a sweep's
+    fingerprint when it is float64: a walking robot's float32 and float64 rollouts part near
+    its boundary (single directions by a few N s), so their cells must not resume into each
+    other. float32, the default, stays out: results made before keep resuming. Returns
+    'float32' or 'float64' (every results.json records it)."""
+    import jax
+
+    x64 = bool(jax.config.jax_enable_x64) if x64 is None else bool(x64)
+    if x64:
+        extra["dtype"] = "float64"
+    return "float64" if x64 else "float32"
 
 
 def cached_bounds(a, directions_deg, with_timing: bool):

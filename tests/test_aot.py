@@ -207,6 +207,11 @@ def test_unset_options_stay_out_of_the_fingerprint():
     extra = {"replan": 0.5, "deterministic": True}
     drop_unset_options(extra, SimpleNamespace(replan=0.5, deterministic=True))
     assert extra == {"replan": 0.5, "deterministic": True}
+    from experiments.fig5_polar_sweep import record_precision
+
+    extra = {"directions": 24}
+    assert record_precision(extra, x64=False) == "float32" and extra == {"directions": 24}
+    assert record_precision(extra, x64=True) == "float64" and extra == {"directions": 24, "dtype": "float64"}
 
 
 def test_files_unread_for_a_month_are_pruned_and_reading_keeps_one(export_dir):

@@ -363,6 +363,7 @@ def test_a_changed_params_file_is_swept_afresh_not_resumed(tmp_path):
     assert first["config"]["params"] == {"file": str(params), "values": {"foot_length": 0.10, "foot_width": 0.06,
                                                                           "k_xi": 3.0}}
     assert first["config"]["timing"]["calls"] > 0
+    assert first["config"]["dtype"] == ("float64" if jax.config.jax_enable_x64 else "float32")
     fp1 = fingerprint()
     again = fig5_polar_sweep.main(common)  # unchanged file: resumed, nothing evaluated again
     assert again["config"]["timing"]["calls"] == 0 and fingerprint() == fp1
