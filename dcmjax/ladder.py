@@ -76,3 +76,9 @@ def floor_penalty(survival_floor):
     the levels just below the floor too."""
     s = survival_floor[:, None] if survival_floor.ndim == 1 else survival_floor
     return jnp.sum(1.0 - jnp.mean(s, axis=-1))
+
+
+def guarded_rank(entry: dict) -> tuple:
+    """A guarded run's order of its log entries, lowest first: (floor pushes that fell,
+    loss), i.e. the best step that keeps the guard, else the one that breaks it least."""
+    return entry["floor_falls"], entry["loss"]

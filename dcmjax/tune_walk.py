@@ -56,7 +56,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .ladder import check_ladder, check_max_drop, check_w_worst, floor_penalty, ladder_area  # noqa: F401
+from .ladder import (check_ladder, check_max_drop, check_w_worst, floor_penalty, guarded_rank,  # noqa: F401
+                     ladder_area)
 from .sim.common import Push
 from .sweep import SweepConfig
 from .walk_params import (K_MAX, K_MIN, NAMES, SW_MAX, SW_MIN, apply_params, export_params,  # noqa: F401
@@ -148,7 +149,7 @@ def make_objective(robot, boundary_ns, cfg: WalkTuneConfig = WalkTuneConfig(), b
     else:
         big = [(d, f * j, o) for f in cfg.factors for d, j in zip(dirs, boundary) for o in offsets]
     guard = []
-    if cfg.ladder and cfg.max_drop is not None:
+    if guarded(cfg):
         res = SweepConfig().resolution  # [N s] the strict sweep's level spacing
         guard = [(d, max(j - cfg.max_drop - k * res, 0.0), o) for d, j in zip(dirs, boundary)
                  for k in range(cfg.guard_levels) for o in offsets]  # direction-major
@@ -290,6 +291,11 @@ def check_push_times(times, t_ss: float, field: str) -> None:
                          f"[0, {t_ss:g}) s; take fewer or closer ones")
 
 
+def guarded(cfg: WalkTuneConfig) -> bool:
+    """Whether the objective carries the ``max_drop`` guard (the ladder objective only)."""
+    return bool(cfg.ladder) and cfg.max_drop is not None
+
+
 def value_and_jacfwd(obj: WalkObjective):
     """Jitted ``theta -> (loss, grad, aux)``, the gradient by forward mode (the MJX tuners'
     one implementation, :func:`dcmjax.tune.mjx_value_and_jacfwd`)."""
@@ -388,8 +394,6 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
         loss, _, aux = vg(th)
         return entry(steps, loss, None, aux, th, 0.0)
 
-    rank = None
-    if obj.config.ladder and obj.config.max_drop is not None:
-        rank = lambda e: (e["floor_falls"], e["loss"])
     return optax_loop(update, theta, opt.init(theta), steps, entry, final_entry, "tune-mjx-walk",
-                      ("foot_length", "k_xi", "vel_mix"), progress, on_step, state, rank)
+                      ("foot_length", "k_xi", "vel_mix"), progress, on_step, state,
+                      guarded_rank if guarded(obj.config) else None)

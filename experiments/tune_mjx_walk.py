@@ -218,10 +218,11 @@ def main_mjx_walk(a):
             if a.ladder is None:
                 raise ValueError("w_worst: weighs the ladder objective's shortfall; pass --ladder too")
             TW.check_w_worst(a.w_worst)
+        guard_levels = 1 if a.guard_levels is None else a.guard_levels
         if a.max_drop is not None:
             if a.ladder is None:
                 raise ValueError("max_drop: guards the ladder objective's directions; pass --ladder too")
-            TW.check_max_drop(a.max_drop, 1 if a.guard_levels is None else a.guard_levels)
+            TW.check_max_drop(a.max_drop, guard_levels)
         elif a.guard_levels is not None:
             raise ValueError("guard_levels: the guard's floor pushes per direction; pass --max-drop too")
         if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
@@ -250,7 +251,7 @@ def main_mjx_walk(a):
         if a.push_jitter is not None:
             cfg = cfg._replace(push_jitter=TW.jitter_offsets(*a.push_jitter))
         if a.max_drop is not None:
-            cfg = cfg._replace(max_drop=float(a.max_drop), guard_levels=1 if a.guard_levels is None else a.guard_levels)
+            cfg = cfg._replace(max_drop=float(a.max_drop), guard_levels=guard_levels)
         boundary_file = a.boundary or default_boundary(robot.name)
         if not os.path.isfile(boundary_file):
             raise ValueError(f"boundary: no measured walking Fig. 5 results at {boundary_file} (run "
@@ -356,8 +357,8 @@ def main_mjx_walk(a):
     doc = {"params": params, "params_before": {**TW.export_params(theta_all, robot), **walk}, "log": log, "config": config}
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
-    if cfg.max_drop is not None:  # the step tune() returned: the best where every floor push stands
-        k = min(range(len(log)), key=lambda i: (log[i]["floor_falls"], log[i]["loss"]))
+    if TW.guarded(cfg):  # the step tune() returned: the best where every floor push stands
+        k = min(range(len(log)), key=lambda i: TW.guarded_rank(log[i]))
         print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
               f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
               f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}")
