@@ -29,7 +29,7 @@ for k in tuned:
     if k == "k_rot":
         p["d_rot"] = untuned["d_rot"]
     variants[f"tuned, {k} untuned"] = p
-imp = np.arange(18.0, 26.0)
+imp = np.arange(float(sys.argv[4]), float(sys.argv[5])) if len(sys.argv) > 5 else np.arange(18.0, 26.0)
 rows = {}
 for name, p in variants.items():
     t0 = time.time()
