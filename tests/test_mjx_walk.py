@@ -156,3 +156,27 @@ def test_predict_dcm_solves_eq1_under_piecewise_constant_vrp(xi0, n, seed):
             x = x + (dt / 200) * (x - cops[i]) / b
     np.testing.assert_allclose(got[:2], x, rtol=2e-5, atol=1e-7)  # Euler, 200 substeps
     assert got[2] == xi0[2]
+
+
+def test_leaf_ablation_runs_each_variant_and_restores_the_params(walker):
+    """experiments.leaf_ablation on the shared walk: a zero push stands and a huge one falls
+    in every variant, each variant's parameters are the ones run (the tuned set differs from
+    the untuned one in its outcome record only through them), and the backend's parameters
+    come back unchanged."""
+    from dcmjax.robots import load_robot
+    from dcmjax.walk_params import export_params, from_params
+    from experiments.leaf_ablation import ablation_variants, run_ablation
+
+    robot = load_robot("toro")
+    untuned = export_params(from_params(robot), robot)
+    tuned = {**untuned, "k_xi": 4.0, "k_rot": 1000.0, "d_rot": 100.0}
+    variants = ablation_variants(tuned, untuned)
+    variants = {k: variants[k] for k in ("untuned", "tuned", "tuned, k_rot untuned")}
+    base = walker.params
+    rows = run_ablation(walker, variants, 180.0, [0.0, 300.0], progress=None)
+    assert walker.params is base
+    for name, r in rows.items():
+        assert r["recovered"] == [True, False], name
+        assert r["t_fall_s"][0] is None and r["t_fall_s"][1] > 0
+        assert r["strict_ns"] == 0.0
+        assert r["params"] == pytest.approx(variants[name])
