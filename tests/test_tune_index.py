@@ -1,0 +1,44 @@
+"""experiments.tune_index: one row per walking tuning run, the numbers read from its files."""
+
+import json
+
+import pytest
+
+from experiments.tune_index import collect, main
+
+
+def write_run(folder, before, after, held=None, cpu=None, refine="full"):
+    folder.mkdir(parents=True)
+    dirs = [0.0, 90.0, 180.0, 270.0]
+    doc = {"config": {"robot": {"name": "toro"}, "steps": 20, "dtype": "float32"},
+           "validation": {"directions_deg": dirs, "before": {"ankle+step": before}, "after": {"ankle+step": after},
+                          "area_ratio": sum(a * a for a in after) / sum(b * b for b in before), "refine": refine}}
+    if held is not None:
+        doc["heldout"] = {"area_ratio": held}
+    (folder / "result.json").write_text(json.dumps(doc))
+    if cpu is not None:
+        (folder / "cpu_strict").mkdir()
+        (folder / "cpu_strict" / "summary.json").write_text(json.dumps({"validation": {
+            "directions_deg": dirs, "before": before, "after": cpu, "area_ratio": 1.5}}))
+
+
+def test_rows_carry_each_runs_numbers(tmp_path):
+    write_run(tmp_path / "b_run", [20, 20, 40, 10], [22, 17, 44, 10], held=0.9, cpu=[20, 20, 40, 6])
+    write_run(tmp_path / "a_run" / "run", [20, 20, 40, 10], [20, 20, 40, 10], refine=None)
+    (tmp_path / "not_a_run").mkdir()
+    (tmp_path / "not_a_run" / "result.json").write_text('{"params": {}}')  # a LIP result: no walking validation
+    rows = collect(str(tmp_path))
+    assert [r["run"] for r in rows] == ["a_run/run", "b_run"]
+    a, b = rows
+    assert a["reading"] == "bisect" and a["worst_ns"] == 0.0 and a["cpu"] is None and a["heldout_ratio"] is None
+    assert b["worst_ns"] == -3.0 and b["worst_deg"] == 90.0 and b["heldout_ratio"] == 0.9
+    assert b["cpu"]["worst_ns"] == -4.0 and b["cpu"]["worst_deg"] == 270.0 and b["cpu"]["area_ratio"] == 1.5
+    out = tmp_path / "INDEX.md"
+    main(["--root", str(tmp_path), "--out", str(out)])
+    text = out.read_text()
+    assert "| `b_run` | toro | 20 | float32 | full |" in text and "-3 N s (90)" in text and "-10.0 %" in text
+
+
+def test_a_missing_root_is_named(tmp_path):
+    with pytest.raises(ValueError, match="root"):
+        collect(str(tmp_path / "nope"))
