@@ -42,3 +42,15 @@ def test_rows_carry_each_runs_numbers(tmp_path):
 def test_a_missing_root_is_named(tmp_path):
     with pytest.raises(ValueError, match="root"):
         collect(str(tmp_path / "nope"))
+
+
+def test_the_committed_index_is_current(tmp_path):
+    """docs/tune_mjx_walk/INDEX.md is what the tool makes of the committed runs (re-run
+    `python -m experiments.tune_index` after adding one)."""
+    import os
+
+    root = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "docs", "tune_mjx_walk")
+    out = tmp_path / "INDEX.md"
+    main(["--root", root, "--out", str(out)])
+    with open(os.path.join(root, "INDEX.md")) as f:
+        assert f.read() == out.read_text()
