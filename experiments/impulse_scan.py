@@ -22,40 +22,56 @@ from experiments.fig5_polar_sweep import build_parser, enable_compilation_cache,
 from experiments.robot_args import resolve
 
 
-def parse(argv=None):
-    ap = build_parser(__doc__)  # the sweep's setting options (--directions, --out, ... are unused)
+def add_scan_args(ap):
+    """The options of one direction's impulse range (this command's, and ``leaf_ablation``'s)."""
     ap.add_argument("--direction", type=float, required=True, help="push direction [deg] (0 forward, 90 left)")
     ap.add_argument("--impulses", type=float, nargs=3, required=True, metavar=("START", "STOP", "STEP"),
                     help="impulses [N s]: START, START + STEP, ... below STOP")
     ap.add_argument("--strategy", default="ankle+step", help="ankle, ankle+step or ankle+step+timing")
-    return ap.parse_args(argv)
+    return ap
+
+
+def parse(argv=None):
+    return add_scan_args(build_parser(__doc__)).parse_args(argv)  # the sweep's setting options (--directions, --out, ... unused)
+
+
+def scan_setup(a):
+    """(robot, backend, impulses, strategy value) of the options ``a``: the sweep's backend and
+    setting, checked before anything is traced (ValueError naming the option)."""
+    from dcmjax.sweep import STRATEGIES
+
+    start, stop, step = a.impulses
+    if not (np.all(np.isfinite(a.impulses)) and step > 0 and stop > start >= 0):
+        raise ValueError(f"impulses: need 0 <= START < STOP and STEP > 0, got {a.impulses}")
+    if not np.isfinite(a.direction):
+        raise ValueError(f"direction: must be finite, got {a.direction}")
+    if a.strategy not in STRATEGIES:
+        raise ValueError(f"strategy: one of {', '.join(STRATEGIES)}, got {a.strategy!r}")
+    sweep_config(a, (a.strategy,)).validate()  # the sweep's batch defaults (--chunk, --one-shape)
+    robot = resolve(a, default_robot="toro" if a.backend == "mjx" else None)
+    enable_compilation_cache()
+    return robot, make_backend(a, robot), np.arange(start, stop, step), STRATEGIES[a.strategy]
+
+
+def scan_outcomes(backend, strategy_value: float, direction_deg: float, impulses) -> dict:
+    """The backend's outcome columns (``recovered``, ``t_fall`` [s after the push], ...) at
+    each impulse [N s] in one direction, one batched call."""
+    k = len(impulses)
+    return backend.evaluate(np.full(k, strategy_value), np.full(k, np.deg2rad(direction_deg)), np.asarray(impulses))
 
 
 def scan(backend, strategy_value: float, direction_deg: float, impulses) -> np.ndarray:
     """(K,) bool: recovered at each impulse [N s], one batched call of ``backend``."""
-    k = len(impulses)
-    out = backend.evaluate(np.full(k, strategy_value), np.full(k, np.deg2rad(direction_deg)), np.asarray(impulses))
-    return np.asarray(out["recovered"], bool)
+    return np.asarray(scan_outcomes(backend, strategy_value, direction_deg, impulses)["recovered"], bool)
 
 
 def main(argv=None):
-    from dcmjax.sweep import STRATEGIES
-
     a = parse(argv)
     try:
-        start, stop, step = a.impulses
-        if not (step > 0 and stop > start >= 0):
-            raise ValueError(f"impulses: need 0 <= START < STOP and STEP > 0, got {a.impulses}")
-        if a.strategy not in STRATEGIES:
-            raise ValueError(f"strategy: one of {', '.join(STRATEGIES)}, got {a.strategy!r}")
-        sweep_config(a, (a.strategy,)).validate()  # the sweep's batch defaults (--chunk, --one-shape)
-        robot = resolve(a, default_robot="toro" if a.backend == "mjx" else None)
-        enable_compilation_cache()
-        backend = make_backend(a, robot)
+        robot, backend, impulses, strategy = scan_setup(a)
     except ValueError as e:
         sys.exit(f"error: {e}")
-    impulses = np.arange(start, stop, step)
-    ok = scan(backend, STRATEGIES[a.strategy], a.direction, impulses)
+    ok = scan(backend, strategy, a.direction, impulses)
     fails = impulses[~ok]
     first_fail = float(fails[0]) if len(fails) else None
     largest = float(impulses[ok].max()) if ok.any() else None

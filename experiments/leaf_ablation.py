@@ -1,4 +1,4 @@
-"""``python -m experiments.leaf_ablation --run DIR/result.json --direction DEG --impulses LO:HI``:
+"""``python -m experiments.leaf_ablation --run DIR/result.json --direction DEG --impulses START STOP STEP``:
 which tuned leaf costs (or buys) a direction. The walking MJX robot is pushed in one direction
 over a range of impulses with: the untuned parameters (the robot's defaults, the paper's walk:
 ``replan`` 0), the tuned ones (the run's ``params``), the tuned ones with each leaf put back to
@@ -8,13 +8,14 @@ strict reading within the range (the largest impulse below the first fall).
 
 A tuning run's strict sweep says *that* a direction got worse; this says which parameter did
 it, and whether alone or only together with others (e.g. toro's 285 degrees: the tuned trunk
-stiffness alone takes it from 24 to 21 N s). ``--t-ss/--t-ds/--push-time`` read another walk.
-Writes ``DIR/results.json`` (``--out``): the variants' parameters and outcomes.
+stiffness alone takes it from 24 to 21 N s). The walk and the push are the walking MJX sweep's
+(every ``experiments.fig5_polar_sweep`` setting option, e.g. ``--t-ss/--t-ds/--push-time`` for
+another walk; the impulses as ``experiments.impulse_scan`` takes them). Writes
+``DIR/results.json`` (``--out``): the variants' parameters and outcomes.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -50,11 +51,13 @@ def strict_reading(impulses, recovered) -> float:
     return float(imp[k - 1]) if k > 0 else float(imp[0] - (imp[1] - imp[0] if len(imp) > 1 else 1.0))
 
 
-def run_ablation(backend, variants: dict, direction_deg: float, impulses, progress=print) -> dict:
-    """Each variant's pushes on ``backend`` (:class:`~dcmjax.sim.mjx_walk_backend.MjxWalkSweepBackend`,
-    ankle + stepping), one batched call a variant. ``backend.params`` is restored after.
-    Returns ``{name: {"params", "recovered", "t_fall_s", "strict_ns"}}``."""
+def run_ablation(backend, variants: dict, direction_deg: float, impulses, strategy_value: float = 1.0,
+                 progress=print) -> dict:
+    """Each variant's pushes on ``backend`` (:class:`~dcmjax.sim.mjx_walk_backend.MjxWalkSweepBackend`;
+    ``strategy_value`` 1: ankle + stepping), one batched call a variant. ``backend.params`` is
+    restored after. Returns ``{name: {"params", "recovered", "t_fall_s", "strict_ns"}}``."""
     from dcmjax.tune_walk import apply_params
+    from experiments.impulse_scan import scan_outcomes
 
     imp = np.asarray(impulses, float)
     base, out = backend.params, {}
@@ -62,7 +65,7 @@ def run_ablation(backend, variants: dict, direction_deg: float, impulses, progre
         for name, p in variants.items():
             t0 = time.perf_counter()
             backend.params = apply_params(base, p)
-            r = backend.evaluate(np.ones_like(imp), np.full_like(imp, np.deg2rad(direction_deg)), imp)
+            r = scan_outcomes(backend, strategy_value, direction_deg, imp)
             ok = np.asarray(r["recovered"], bool)
             t_fall = [None if o else round(float(t), 3) for o, t in zip(ok, r["t_fall"])]
             out[name] = {"params": {k: float(v) for k, v in p.items()}, "recovered": ok.tolist(), "t_fall_s": t_fall,
@@ -75,64 +78,39 @@ def run_ablation(backend, variants: dict, direction_deg: float, impulses, progre
     return out
 
 
-def parse_impulses(text: str) -> np.ndarray:
-    """``LO:HI`` (1 N s apart, HI included) or a comma list, ascending, each >= 0 (ValueError
-    naming ``impulses``)."""
-    try:
-        if ":" in text:
-            lo, hi = (float(x) for x in text.split(":"))
-            vals = np.arange(lo, hi + 0.5)
-        else:
-            vals = np.asarray([float(x) for x in text.split(",") if x.strip()])
-    except ValueError:
-        raise ValueError(f"impulses: LO:HI or a comma list of numbers [N s], got {text!r}") from None
-    if vals.size == 0 or not np.all(np.isfinite(vals)) or vals.min() < 0 or np.any(np.diff(vals) <= 0):
-        raise ValueError(f"impulses: need ascending finite impulses >= 0 N s, got {text!r}")
-    return vals
-
-
 def parse(argv=None):
-    from experiments.robot_args import add_robot_args
+    from experiments.fig5_polar_sweep import build_parser
+    from experiments.impulse_scan import add_scan_args
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_robot_args(ap)
+    ap = add_scan_args(build_parser(__doc__))  # the sweep's setting options (--directions is unused)
     ap.add_argument("--run", required=True, help="a tuning result (experiments.tune ... --out DIR: DIR/result.json)")
-    ap.add_argument("--direction", type=float, required=True, help="push direction [deg] (0: forward, 90: left)")
-    ap.add_argument("--impulses", required=True, help="LO:HI (1 N s apart) or a comma list [N s]")
-    ap.add_argument("--t-ss", type=float, default=None)
-    ap.add_argument("--t-ds", type=float, default=None)
-    ap.add_argument("--push-time", type=float, default=0.05, help="push start [s] into the pushed single support")
-    ap.add_argument("--settle", type=float, default=3.0, help="a push recovers if the robot stands this long after it [s]")
-    ap.add_argument("--out", default="out/leaf_ablation")
+    ap.set_defaults(backend="mjx", out="out/leaf_ablation")
     return ap.parse_args(argv)
 
 
 def main(argv=None) -> dict:
     a = parse(argv)
-    imp = parse_impulses(a.impulses)
-    if not np.isfinite(a.direction):
-        raise ValueError(f"direction: must be finite, got {a.direction}")
-    from experiments.robot_args import load
-
-    robot = load(a)  # before anything is traced: a bad robot or run is named first
+    if a.backend != "mjx" or a.mjx_standing:
+        raise ValueError("backend: the leaf ablation runs the walking MJX robot (--backend mjx, not standing)")
+    if a.params:
+        raise ValueError("params: the variants come from --run; leave --params out")
+    from dcmjax.robots import load_robot
     from dcmjax.walk_params import export_params, from_params, load_params_for
 
-    tuned = load_params_for(a.run, robot, "run")
+    tuned = load_params_for(a.run, load_robot(a.robot or "toro", mjcf=a.mjcf), "run")  # before anything is traced
+    from experiments.impulse_scan import scan_setup
+
+    robot, backend, imp, strategy = scan_setup(a)
     untuned = {**export_params(from_params(robot), robot), **({"replan": 0.0} if "replan" in tuned else {})}
-    from experiments.startup import start_device
-
-    start_device(with_mujoco=True)
-    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
-
-    backend = MjxWalkSweepBackend(robot=robot, t_ss=a.t_ss, t_ds=a.t_ds, push_time=a.push_time, settle=a.settle,
-                                  chunk=max(16, len(imp)))
     variants = ablation_variants(tuned, untuned)
-    print(f"{robot.name}, {a.direction:g} deg, impulses {imp.tolist()} N s; {a.run}")
+    print(f"{robot.name}, {a.direction:g} deg, {a.strategy}, impulses {imp.tolist()} N s; {a.run}")
     print(f"{'variant':28s} " + " ".join(f"{v:4.0f}" for v in imp) + "   strict")
-    rows = run_ablation(backend, variants, a.direction, imp)
-    doc = {"run": a.run, "robot": robot.name, "direction_deg": a.direction, "impulses_ns": imp.tolist(),
-           "setting": {"t_ss": float(backend.params.gen.gait.t_ss), "t_ds": float(backend.params.gen.gait.t_ds),
-                       "push_time": a.push_time, "settle": a.settle}, "variants": rows}
+    rows = run_ablation(backend, variants, a.direction, imp, strategy)
+    gait = backend.params.gen.gait
+    doc = {"run": a.run, "robot": robot.name, "direction_deg": a.direction, "strategy": a.strategy,
+           "impulses_ns": imp.tolist(), "setting": {"t_ss": float(gait.t_ss), "t_ds": float(gait.t_ds),
+                                                     "push_time": a.push_time, "settle": a.settle},
+           "variants": rows}
     os.makedirs(a.out, exist_ok=True)
     with open(os.path.join(a.out, "results.json"), "w") as f:
         json.dump(doc, f, indent=1)

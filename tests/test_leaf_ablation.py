@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from experiments.leaf_ablation import ablation_variants, main, parse_impulses, strict_reading
+from experiments.leaf_ablation import ablation_variants, main, strict_reading
 
 LEAVES = ("foot_length", "foot_width", "k_xi", "vel_mix", "k_rot", "sw_frac", "replan")
 
@@ -44,21 +44,16 @@ def test_strict_reading_is_the_last_impulse_before_the_first_fall(ok):
         assert all(o for i, o in zip(imp, ok) if i <= got)
 
 
-def test_impulses_parse_and_bad_ones_are_named():
-    np.testing.assert_array_equal(parse_impulses("18:21"), [18, 19, 20, 21])
-    np.testing.assert_array_equal(parse_impulses("5,7.5,9"), [5, 7.5, 9])
-    for bad in ("", "a:b", "9,5", "-1:3", "3,nan"):
-        with pytest.raises(ValueError, match="impulses"):
-            parse_impulses(bad)
-
-
 def test_bad_options_are_named_before_anything_runs(tmp_path):
-    with pytest.raises(ValueError, match="impulses"):
-        main(["--run", "x.json", "--direction", "90", "--impulses", "9,5"])
-    with pytest.raises(ValueError, match="direction"):
-        main(["--run", "x.json", "--direction", "nan", "--impulses", "1:2"])
-    with pytest.raises(ValueError, match="run"):
-        main(["--run", str(tmp_path / "missing.json"), "--direction", "90", "--impulses", "1:2"])
+    run = "docs/tune_mjx_walk/toro_guard6_gpu/result.json"
+    for argv, field in ((["--run", run, "--direction", "90", "--impulses", "9", "5", "1"], "impulses"),
+                        (["--run", run, "--direction", "nan", "--impulses", "1", "3", "1"], "direction"),
+                        (["--run", run, "--direction", "90", "--impulses", "1", "3", "1", "--strategy", "x"], "strategy"),
+                        (["--run", run, "--direction", "90", "--impulses", "1", "3", "1", "--backend", "lip"], "backend"),
+                        (["--run", run, "--direction", "90", "--impulses", "1", "3", "1", "--params", run], "params"),
+                        (["--run", str(tmp_path / "missing.json"), "--direction", "90", "--impulses", "1", "3", "1"], "run")):
+        with pytest.raises(ValueError, match=field):
+            main(argv)
     (tmp_path / "big.json").write_text('{"params": {"foot_length": 5.0, "foot_width": 0.05}}')
     with pytest.raises(ValueError, match="run"):
-        main(["--run", str(tmp_path / "big.json"), "--direction", "90", "--impulses", "1:2"])
+        main(["--run", str(tmp_path / "big.json"), "--direction", "90", "--impulses", "1", "3", "1"])
