@@ -65,6 +65,17 @@ def scan(backend, strategy_value: float, direction_deg: float, impulses) -> np.n
     return np.asarray(scan_outcomes(backend, strategy_value, direction_deg, impulses)["recovered"], bool)
 
 
+def strict_reading(impulses, recovered) -> float:
+    """What a strict sweep (``--refine full``) reads over this range: the largest impulse [N s]
+    below the first fall (the impulses ascending); the first impulse less one step if that one
+    already falls, the last if none does."""
+    imp, ok = np.asarray(impulses, float), np.asarray(recovered, bool)
+    if ok.all():
+        return float(imp[-1])
+    k = int(np.argmin(ok))
+    return float(imp[k - 1]) if k > 0 else float(imp[0] - (imp[1] - imp[0] if len(imp) > 1 else 1.0))
+
+
 def main(argv=None):
     a = parse(argv)
     try:

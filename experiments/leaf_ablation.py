@@ -41,23 +41,13 @@ def ablation_variants(tuned: dict, untuned: dict) -> dict:
     return out
 
 
-def strict_reading(impulses, recovered) -> float:
-    """The largest impulse [N s] below the first fall (the impulses ascending); the first
-    impulse less one step if that one already falls, the last if none does."""
-    imp, ok = np.asarray(impulses, float), np.asarray(recovered, bool)
-    if ok.all():
-        return float(imp[-1])
-    k = int(np.argmin(ok))
-    return float(imp[k - 1]) if k > 0 else float(imp[0] - (imp[1] - imp[0] if len(imp) > 1 else 1.0))
-
-
 def run_ablation(backend, variants: dict, direction_deg: float, impulses, strategy_value: float = 1.0,
                  progress=print) -> dict:
     """Each variant's pushes on ``backend`` (:class:`~dcmjax.sim.mjx_walk_backend.MjxWalkSweepBackend`;
     ``strategy_value`` 1: ankle + stepping), one batched call a variant. ``backend.params`` is
     restored after. Returns ``{name: {"params", "recovered", "t_fall_s", "strict_ns"}}``."""
     from dcmjax.tune_walk import apply_params
-    from experiments.impulse_scan import scan_outcomes
+    from experiments.impulse_scan import scan_outcomes, strict_reading
 
     imp = np.asarray(impulses, float)
     base, out = backend.params, {}

@@ -6,7 +6,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from experiments.leaf_ablation import ablation_variants, main, strict_reading
+from experiments.impulse_scan import strict_reading
+from experiments.leaf_ablation import ablation_variants, main
 
 LEAVES = ("foot_length", "foot_width", "k_xi", "vel_mix", "k_rot", "sw_frac", "replan")
 
