@@ -82,3 +82,16 @@ def guarded_rank(entry: dict) -> tuple:
     """A guarded run's order of its log entries, lowest first: (floor pushes that fell,
     loss), i.e. the best step that keeps the guard, else the one that breaks it least."""
     return entry["floor_falls"], entry["loss"]
+
+
+def floor_kept(entry: dict, earlier: list) -> bool:
+    """A backtracking guarded run's acceptance (:func:`dcmjax.optim.optax_loop`'s
+    ``accept``): no direction's floor pushes fall more often than at the first step.
+
+    The penalty's gradient only sees how late a floor push falls, not whether it will
+    fall, so a step can break the guard where the gradient saw nothing; rejecting it and
+    retrying shorter keeps every iterate inside the floors. Compared with the start, not
+    with zero: pushes that already fall there (a boundary measured on another gait, a
+    run started from tuned parameters) are the start's, and no step need mend them."""
+    start = np.asarray(earlier[0]["floor_fallen"], float)
+    return bool(np.all(np.asarray(entry["floor_fallen"], float) <= start + 1e-9))

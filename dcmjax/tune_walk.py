@@ -56,12 +56,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .ladder import (check_ladder, check_max_drop, check_w_worst, floor_penalty, guarded_rank,  # noqa: F401
-                     ladder_area)
+from .ladder import (check_ladder, check_max_drop, check_w_worst, floor_kept, floor_penalty,  # noqa: F401
+                     guarded_rank, ladder_area)
 from .sim.common import Push
 from .sweep import SweepConfig
-from .walk_params import (K_MAX, K_MIN, NAMES, SW_MAX, SW_MIN, apply_params, export_params,  # noqa: F401
-                          from_params, load_params_for, to_params, with_replan_leaf)
+from .walk_params import (K_MAX, K_MIN, NAMES, SW_MAX, SW_MIN, apply_params, check_freeze,  # noqa: F401
+                          export_params, freeze, from_params, load_params_for, to_params, with_replan_leaf)
 
 
 class WalkTuneConfig(NamedTuple):
@@ -242,37 +242,6 @@ def combine_objectives(objectives) -> WalkObjective:
     return objs[0]._replace(value=value, pushes=pushes)
 
 
-def check_freeze(names, theta_names) -> None:
-    """ValueError naming ``freeze`` unless ``names`` are distinct leaves of theta
-    (``theta_names``) and at least one leaf is left to tune."""
-    names, theta_names = list(names), list(theta_names)
-    unknown = [n for n in names if n not in theta_names]
-    if unknown:
-        raise ValueError(f"freeze: {unknown} are not tuned leaves; the leaves are {theta_names}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"freeze: a leaf is named twice in {names}")
-    if set(names) >= set(theta_names):
-        raise ValueError(f"freeze: every leaf would be frozen ({names}); leave at least one to tune")
-
-
-def freeze(obj: WalkObjective, theta, names):
-    """The objective over the leaves of ``theta`` not in ``names``, those in ``names`` held
-    at their values in ``theta`` (e.g. leaves known to trade one push sector for another).
-    Returns (objective, the free leaves of theta); :func:`tune` on them returns the whole
-    theta, and its log exports every parameter. Fewer leaves also cost less: forward mode
-    carries one tangent per free leaf, and the smoothed gradient's estimate is less noisy
-    (its variance grows with the dimension)."""
-    check_freeze(names, list(theta))
-    fixed = {**obj.fixed, **{k: jnp.asarray(theta[k], obj.dtype) for k in names}}
-    free = {k: v for k, v in theta.items() if k not in fixed}
-    inner = obj.value
-
-    def value(theta_free):
-        return inner({**fixed, **theta_free})
-
-    return obj._replace(value=value, fixed=fixed), free
-
-
 def jitter_offsets(k, dt, field: str = "push_jitter") -> tuple:
     """``k`` push-start offsets [s], ``dt`` apart and centred on 0 (the objective's
     ``push_jitter``, a validation ensemble's); ValueError naming ``field`` unless k >= 2 is
@@ -358,18 +327,24 @@ def _entry(obj):
 
 
 def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None,
-         checkpoint=None, resume=None):
+         checkpoint=None, resume=None, backtracks: int | None = None):
     """The package's optax loop (:func:`dcmjax.optim.optax_loop`) with forward-mode gradients.
     ``checkpoint(doc)``, if given, gets after every step a JSON-ready dict (``log``,
     ``theta``, ``opt_state`` leaves); pass such a dict back as ``resume`` to go on from it.
     With a frozen objective (:func:`freeze`) ``theta0`` holds the free leaves and the
     returned theta every leaf. Returns (best theta, log): the lowest loss, or with the
     ladder's ``max_drop`` guard the lowest loss among the steps where every floor push (of
-    every setting) stands, the fewest falls there if none does."""
+    every setting) stands, the fewest falls there if none does. ``backtracks`` (guarded runs
+    only): a step where a floor push falls that stood at the start is taken back and
+    retried at half length, up to this many times in a row (:func:`dcmjax.ladder.floor_kept`)."""
     import optax
 
-    from .optim import checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
+    from .optim import check_backtracks, checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
 
+    if backtracks is not None:
+        check_backtracks(backtracks)
+        if not guarded(obj.config):
+            raise ValueError("backtracks: takes back steps that break the max_drop guard; the objective has none")
     theta = from_params(obj.robot) if theta0 is None else theta0
     theta = {k: jnp.asarray(v, obj.dtype) for k, v in theta.items() if k not in obj.fixed}
     vg = value_and_jacfwd(obj) if vg is None else vg
@@ -396,4 +371,5 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
 
     return optax_loop(update, theta, opt.init(theta), steps, entry, final_entry, "tune-mjx-walk",
                       ("foot_length", "k_xi", "vel_mix"), progress, on_step, state,
-                      guarded_rank if guarded(obj.config) else None)
+                      guarded_rank if guarded(obj.config) else None, None if backtracks is None else floor_kept,
+                      backtracks or 0)

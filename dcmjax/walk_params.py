@@ -23,6 +23,8 @@ inverts):
   re-planning share (``GeneratorParams.replan``), how far the later footsteps follow each
   adjusted one. It decides whether the step after a recovery step is a catch-up step back
   onto the old plan, which is what tips toro over at its boundary (``experiments.walk_limits``).
+
+:func:`freeze` holds chosen leaves of a walking objective at their values.
 """
 
 from __future__ import annotations
@@ -127,3 +129,34 @@ def load_params_for(path, robot, field: str = "params") -> dict:
         raise ValueError(f"{field}: the tuned virtual foot {length:.3f} x {width:.3f} m does not fit inside "
                          f"{robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m ({path})")
     return p
+
+
+def check_freeze(names, theta_names) -> None:
+    """ValueError naming ``freeze`` unless ``names`` are distinct leaves of theta
+    (``theta_names``) and at least one leaf is left to tune."""
+    names, theta_names = list(names), list(theta_names)
+    unknown = [n for n in names if n not in theta_names]
+    if unknown:
+        raise ValueError(f"freeze: {unknown} are not tuned leaves; the leaves are {theta_names}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"freeze: a leaf is named twice in {names}")
+    if set(names) >= set(theta_names):
+        raise ValueError(f"freeze: every leaf would be frozen ({names}); leave at least one to tune")
+
+
+def freeze(obj, theta, names):
+    """The objective over the leaves of ``theta`` not in ``names``, those in ``names`` held
+    at their values in ``theta`` (e.g. leaves known to trade one push sector for another).
+    Returns (objective, the free leaves of theta); :func:`dcmjax.tune_walk.tune` on them returns the whole
+    theta, and its log exports every parameter. Fewer leaves also cost less: forward mode
+    carries one tangent per free leaf, and the smoothed gradient's estimate is less noisy
+    (its variance grows with the dimension)."""
+    check_freeze(names, list(theta))
+    fixed = {**obj.fixed, **{k: jnp.asarray(theta[k], obj.dtype) for k in names}}
+    free = {k: v for k, v in theta.items() if k not in fixed}
+    inner = obj.value
+
+    def value(theta_free):
+        return inner({**fixed, **theta_free})
+
+    return obj._replace(value=value, fixed=fixed), free

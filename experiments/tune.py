@@ -82,6 +82,10 @@ def parse(argv=None):
                     help="mjx-walk, --max-drop: L floor pushes per direction, 1 N s apart (the strict sweep's "
                          "resolution) from boundary - NS down: the sweep reads the first failure, and a walking robot "
                          "can fall at a smaller push and stand at a larger one (default 1)")
+    ap.add_argument("--backtracks", type=int, default=None, metavar="R",
+                    help="mjx-walk, --max-drop: take back a step where a floor push falls that stood at the start, "
+                         "and retry it at half length, up to R times in a row before the run stops (default: no "
+                         "backtracking, the guard only ranks the steps)")
     ap.add_argument("--replan", type=float, default=None,
                     help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
                          "in [0, 1]); the tuned params carry it and every validation sweep runs with it")

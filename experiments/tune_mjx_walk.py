@@ -200,6 +200,7 @@ def main_mjx_walk(a):
     if not a.float32:
         jax.config.update("jax_enable_x64", True)
     from dcmjax import tune_walk as TW
+    from dcmjax.optim import best_index, check_backtracks
     from experiments.robot_args import load
 
     t0 = time.perf_counter()
@@ -225,6 +226,10 @@ def main_mjx_walk(a):
             TW.check_max_drop(a.max_drop, guard_levels)
         elif a.guard_levels is not None:
             raise ValueError("guard_levels: the guard's floor pushes per direction; pass --max-drop too")
+        if a.backtracks is not None:
+            if a.max_drop is None:
+                raise ValueError("backtracks: takes back steps that break the max_drop guard; pass --max-drop too")
+            check_backtracks(a.backtracks)
         if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
             TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
         if a.push_jitter is not None:
@@ -314,6 +319,7 @@ def main_mjx_walk(a):
               **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
               **({"deterministic": True} if a.deterministic else {}),
               **({"freeze": list(a.freeze)} if a.freeze else {}),
+              **({"backtracks": a.backtracks} if a.backtracks is not None else {}),
               **({"aux_settings": [{"t_ss": t[0], "t_ds": t[1], "push_time": t[2], "boundary_file": f}
                                    for t, f in zip(a.aux_setting, a.aux_boundary)]} if a.aux_setting else {})}
     if not a.float32 and not smoothed:  # the check of the jvp the tuner uses
@@ -329,7 +335,8 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start", "aux_settings", "deterministic", "freeze")
+                                                         "tune_replan_start", "aux_settings", "deterministic", "freeze",
+                                                         "backtracks")
                               if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
@@ -348,7 +355,7 @@ def main_mjx_walk(a):
 
     t_tune = time.perf_counter()
     theta, log = TW.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress, vg=vg,
-                         checkpoint=checkpoint, resume=resume)
+                         checkpoint=checkpoint, resume=resume, backtracks=a.backtracks)
     config["tune_wall_s"] = time.perf_counter() - t_tune
     config["resumed_after_step"] = None if resume is None else len(resume["log"])
     walk = {"replan": cfg.replan} if cfg.replan else {}  # the walk the parameters were tuned on
@@ -358,10 +365,13 @@ def main_mjx_walk(a):
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
     if TW.guarded(cfg):  # the step tune() returned: the best where every floor push stands
-        k = min(range(len(log)), key=lambda i: TW.guarded_rank(log[i]))
+        k = best_index(log, TW.guarded_rank)
+        back = [i for i, e in enumerate(log) if not e.get("accepted", True)]
         print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
               f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
-              f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}")
+              f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}"
+              + (f"; steps taken back: {back}" if a.backtracks is not None else "")
+              + (f"; stopped after {a.backtracks} halvings in a row" if len(log) <= steps else ""))
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "
           f"{ {k: round(v, 4) for k, v in params.items()} }; tuning {config['tune_wall_s']:.1f} s")
     if a.validate_directions > 0:

@@ -1,0 +1,156 @@
+"""The backtracking optimizer loop (dcmjax.optim.optax_loop with ``accept``) and the walking
+tuner's use of it: every iterate it keeps satisfies the acceptance, a rejected step is
+retried halfway back, the loop stops after ``backtracks`` halvings in a row, a run killed
+anywhere resumes to the same log, and bad options are named before anything runs."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dcmjax import tune_walk as TW
+from dcmjax.optim import best_index, checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
+from dcmjax.robots import load_robot
+
+
+def _problem(lr, cap):
+    """loss -a - 0.1 b (descends toward a -> inf), and an acceptance a <= cap."""
+    opt = make_optimizer(lr)
+    f = lambda th: -th["a"] - 0.1 * th["b"] + 0.01 * th["b"] ** 2
+
+    def update(th, s):
+        loss, g = jax.value_and_grad(f)(th)
+        upd, s = opt.update(g, s, th)
+        return optax.apply_updates(th, upd), s, loss, optax.tree.norm(g), {}
+
+    entry = lambda k, loss, gn, aux, th, wall: {"step": k, "loss": float(loss),
+                                                "theta": {n: float(v) for n, v in th.items()}}
+    final = lambda th: entry(-1, f(th), None, {}, th, 0.0)
+    accept = lambda e, earlier: e["theta"]["a"] <= cap
+    theta0 = {"a": jnp.asarray(0.0), "b": jnp.asarray(0.0)}
+    return opt, update, entry, final, accept, theta0
+
+
+@settings(max_examples=25, deadline=None)
+@given(lr=st.floats(0.02, 0.5), cap=st.floats(0.05, 2.0), backtracks=st.integers(0, 4), steps=st.integers(1, 12))
+def test_backtracking_keeps_the_acceptance_and_retries_halfway(lr, cap, backtracks, steps):
+    opt, update, entry, final, accept, theta0 = _problem(lr, cap)
+    best, log = optax_loop(update, theta0, opt.init(theta0), steps, entry, final, "t", progress=False,
+                           accept=accept, backtracks=backtracks)
+    assert log[0]["accepted"]
+    for e in log:
+        assert e["accepted"] == (e["theta"]["a"] <= cap) or e is log[0]
+    run = 0
+    for i, e in enumerate(log):
+        run = 0 if e["accepted"] else run + 1
+        assert run <= backtracks + 1
+        if not e["accepted"] and i + 1 < len(log):  # the retry: halfway from the last accepted theta
+            base = next(x for x in reversed(log[:i]) if x["accepted"])["theta"]
+            for n in ("a", "b"):
+                assert log[i + 1]["theta"][n] == pytest.approx((base[n] + e["theta"][n]) / 2, rel=1e-12, abs=1e-12)
+    if len(log) <= steps:  # stopped early: only by backtracks + 1 rejections in a row
+        assert all(not e["accepted"] for e in log[-(backtracks + 1):])
+    else:
+        assert len(log) == steps + 1
+    ok = [e for e in log if e["accepted"]]
+    assert float(best["a"]) == pytest.approx(min(ok, key=lambda e: e["loss"])["theta"]["a"], rel=1e-12)
+    assert float(best["a"]) <= cap
+    assert log[best_index(log)]["accepted"]
+
+
+def test_backtracking_rejects_and_stops_on_a_tight_acceptance():
+    """A cap the first full step overshoots: at least one rejection, and with 0 halvings
+    allowed the loop stops right after it, returning the start."""
+    opt, update, entry, final, accept, theta0 = _problem(0.3, 0.1)
+    _, log = optax_loop(update, theta0, opt.init(theta0), 10, entry, final, "t", progress=False, accept=accept)
+    assert any(not e["accepted"] for e in log) and max(e["theta"]["a"] for e in log if e["accepted"]) <= 0.1
+    assert max(e["theta"]["a"] for e in log if e["accepted"]) > 0.05  # it got close to the cap by halving
+    best, log0 = optax_loop(update, theta0, opt.init(theta0), 10, entry, final, "t", progress=False,
+                            accept=accept, backtracks=0)
+    assert [e["accepted"] for e in log0] == [True, False] and float(best["a"]) == 0.0
+
+
+@pytest.mark.parametrize("kill_after", [1, 2, 3, 4, 5, 6])
+def test_backtracking_run_resumes_from_any_checkpoint(kill_after):
+    opt, update, entry, final, accept, theta0 = _problem(0.3, 0.45)
+    _, full = optax_loop(update, theta0, opt.init(theta0), 8, entry, final, "t", progress=False, accept=accept)
+    assert sum(not e["accepted"] for e in full) >= 2  # the case exercises rejections
+    saved = {}
+
+    def on_step(log, th, s):
+        if len(log) == kill_after:
+            saved["doc"] = json.loads(json.dumps({"log": log, "theta": {n: float(v) for n, v in th.items()},
+                                                  "opt_state": checkpoint_leaves(s)}))
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        optax_loop(update, theta0, opt.init(theta0), 8, entry, final, "t", progress=False, on_step=on_step,
+                   accept=accept)
+    doc = saved["doc"]
+    th = {n: jnp.asarray(v) for n, v in doc["theta"].items()}
+    resume = (doc["log"], th, restore_leaves(opt.init(th), doc["opt_state"]))
+    _, resumed = optax_loop(update, theta0, opt.init(theta0), 8, entry, final, "t", progress=False, resume=resume,
+                            accept=accept)
+    assert [e["accepted"] for e in resumed] == [e["accepted"] for e in full]
+    np.testing.assert_allclose([e["theta"]["a"] for e in resumed], [e["theta"]["a"] for e in full], rtol=1e-9)
+
+
+def _guarded_objective():
+    """A stand-in walking objective: the loss falls as k_xi grows; the floor push of
+    direction 0 falls past k_xi = 0.3, direction 1's falls at every k_xi (a fall of the start)."""
+    r = load_robot("toro")
+
+    def value(theta):
+        loss = -theta["k_xi"]
+        fall0 = (theta["k_xi"] > 0.3).astype(jnp.float64)
+        floor = jnp.stack([fall0, jnp.ones_like(fall0)])
+        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": floor > 0, "j_soft": jnp.ones(2),
+                      "floor_fallen": floor}
+
+    cfg = TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=2.0)
+    obj = TW.WalkObjective(value, r, None, cfg, {}, jnp.float64)
+    theta0 = {k: (0.0 if k == "k_xi" else v) for k, v in TW.from_params(r).items()}
+    obj, free = TW.freeze(obj, theta0, tuple(k for k in TW.NAMES if k != "k_xi"))
+
+    def vg(th):
+        (loss, aux), g = jax.value_and_grad(obj.value, has_aux=True)(th)
+        return loss, g, aux
+
+    return obj, free, vg
+
+
+def test_guarded_walk_tune_backtracks_at_the_floor():
+    """TW.tune with backtracks: every accepted step keeps the start's floor pushes (the
+    start's own fall does not block it), the best is the largest k_xi at or below 0.3, and
+    the halvings bring it closer to 0.3 than the plain guarded run's best."""
+    obj, free, vg = _guarded_objective()
+    theta, log = TW.tune(obj, free, steps=12, lr=0.1, progress=False, vg=vg, backtracks=3)
+    assert any(not e["accepted"] for e in log)
+    assert all(e["theta"]["k_xi"] <= 0.3 for e in log if e["accepted"])
+    assert float(theta["k_xi"]) == pytest.approx(max(e["theta"]["k_xi"] for e in log if e["accepted"]))
+    _, plain = TW.tune(obj, free, steps=12, lr=0.1, progress=False, vg=vg)
+    assert "accepted" not in plain[0]
+    assert float(theta["k_xi"]) >= max(e["theta"]["k_xi"] for e in plain if e["floor_falls"] == 1)
+    assert set(theta) == set(TW.NAMES)  # the whole theta, frozen leaves too
+
+
+def test_backtracks_is_checked_and_needs_the_guard(tmp_path):
+    obj, free, vg = _guarded_objective()
+    for bad in (-1, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="^backtracks: .*integer >= 0"):
+            TW.tune(obj, free, steps=1, progress=False, vg=vg, backtracks=bad)
+    unguarded = obj._replace(config=obj.config._replace(max_drop=None))
+    with pytest.raises(ValueError, match="^backtracks: .*max_drop"):
+        TW.tune(unguarded, free, steps=1, progress=False, vg=vg, backtracks=2)
+    from experiments import tune
+
+    base = ["--backend", "mjx-walk", "--gradient", "smoothed", "--ladder", "0.9", "1.1", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="backtracks: .*--max-drop"):
+        tune.main(base + ["--backtracks", "2"])
+    with pytest.raises(SystemExit, match="backtracks: .*integer >= 0"):
+        tune.main(base + ["--max-drop", "1.5", "--backtracks", "-1"])
