@@ -3,7 +3,8 @@ every walking tuning run under a folder (each ``result.json`` of ``experiments.t
 mjx-walk``, at most two levels down): robot, steps, precision, how the validation sweep read
 (bisected or strict), the Fig. 5 area ratio and the worst direction's change, the held-out
 gait's area ratio, and a CPU re-reading where the run's folder has one (``cpu_strict/summary.json``).
-Printed, and written as Markdown to ``--out`` (default ``ROOT/INDEX.md``)."""
+A ``result.json`` that is a link (``<robot>/result.json``, the robot's chosen run) is listed as
+such, with the run it points to. Printed, and written as Markdown to ``--out`` (default ``ROOT/INDEX.md``)."""
 
 from __future__ import annotations
 
@@ -29,13 +30,16 @@ def run_row(path: str, root: str) -> dict | None:
     robot = cfg.get("robot")
     robot = robot.get("name") if isinstance(robot, dict) else robot
     held = doc.get("heldout") or {}
-    folder = os.path.dirname(path)
+    folder = os.path.dirname(os.path.realpath(path))
+    run = os.path.relpath(os.path.dirname(path), root)
+    if os.path.islink(path):
+        run = f"{run} = {os.path.relpath(folder, os.path.realpath(root))}"
     cpu = cpu_held = None
     cand = os.path.join(folder, "cpu_strict", "summary.json")
     if os.path.isfile(cand):
         summary = json.load(open(cand))
         cpu, cpu_held = summary.get("validation"), summary.get("heldout")
-    return {"run": os.path.relpath(folder, root), "robot": robot, "steps": cfg.get("steps"), "dtype": cfg.get("dtype"),
+    return {"run": run, "robot": robot, "steps": cfg.get("steps"), "dtype": cfg.get("dtype"),
             "reading": v.get("refine") or "bisect", "area_ratio": v.get("area_ratio"), **worst_of(v),
             "heldout_ratio": held.get("area_ratio"),
             "cpu": None if cpu is None else {"area_ratio": cpu["area_ratio"], **worst_of(cpu),

@@ -469,8 +469,9 @@ and tracking error the trade-off appears. `dcmjax.tune_walk` tunes the virtual f
 the DCM estimate, the trunk orientation stiffness and the swing timing through **walking** MJX rollouts (the
 Fig. 5 setting) with forward-mode gradients (`jax.jacfwd`), as `python -m experiments.tune --backend mjx-walk`
 does. With `SMALL`: one push on a 0.3 s horizon, 2 steps in float64 (a few minutes on a CPU, mostly compiling
-the rollout's jvp); the committed full run's result (`docs/tune_mjx_walk/toro/result.json`, 16 steps on a
-2 s horizon), validated by the 24-direction MJX sweep, is shown below it.""",
+the rollout's jvp); below it, toro's chosen committed run (`docs/tune_mjx_walk/toro/result.json`, a link to
+the run closest to the aims, 20 GPU steps in float32 on three walks; `docs/tune_mjx_walk/INDEX.md` lists every
+run), validated by the 24-direction MJX sweep.""",
     """import json
 
 from experiments import tune as tune_cli

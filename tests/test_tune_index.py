@@ -27,9 +27,12 @@ def test_rows_carry_each_runs_numbers(tmp_path):
     write_run(tmp_path / "a_run" / "run", [20, 20, 40, 10], [20, 20, 40, 10], refine=None)
     (tmp_path / "not_a_run").mkdir()
     (tmp_path / "not_a_run" / "result.json").write_text('{"params": {}}')  # a LIP result: no walking validation
+    (tmp_path / "toro").mkdir()
+    (tmp_path / "toro" / "result.json").symlink_to("../b_run/result.json")  # the robot's chosen run
     rows = collect(str(tmp_path))
-    assert [r["run"] for r in rows] == ["a_run/run", "b_run"]
-    a, b = rows
+    assert [r["run"] for r in rows] == ["a_run/run", "b_run", "toro = b_run"]
+    a, b, chosen = rows
+    assert {k: v for k, v in chosen.items() if k != "run"} == {k: v for k, v in b.items() if k != "run"}
     assert a["reading"] == "bisect" and a["worst_ns"] == 0.0 and a["cpu"] is None and a["heldout_ratio"] is None
     assert b["worst_ns"] == -3.0 and b["worst_deg"] == 90.0 and b["heldout_ratio"] == 0.9
     assert b["cpu"]["worst_ns"] == -4.0 and b["cpu"]["worst_deg"] == 270.0 and b["cpu"]["area_ratio"] == 1.5
