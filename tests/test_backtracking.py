@@ -15,7 +15,6 @@ from hypothesis import strategies as st
 
 from dcmjax import tune_walk as TW
 from dcmjax.optim import best_index, checkpoint_leaves, make_optimizer, optax_loop, restore_leaves
-from dcmjax.robots import load_robot
 
 
 def _problem(lr, cap):
@@ -101,27 +100,10 @@ def test_backtracking_run_resumes_from_any_checkpoint(kill_after):
 
 
 def _guarded_objective():
-    """A stand-in walking objective: the loss falls as k_xi grows; the floor push of
-    direction 0 falls past k_xi = 0.3, direction 1's falls at every k_xi (a fall of the start)."""
-    r = load_robot("toro")
+    """The guarded stand-in with a fall the start already has (tests/test_tune_walk.py)."""
+    from tests.test_tune_walk import guarded_stand_in
 
-    def value(theta):
-        loss = -theta["k_xi"]
-        fall0 = (theta["k_xi"] > 0.3).astype(jnp.float64)
-        floor = jnp.stack([fall0, jnp.ones_like(fall0)])
-        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": floor > 0, "j_soft": jnp.ones(2),
-                      "floor_fallen": floor}
-
-    cfg = TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=2.0)
-    obj = TW.WalkObjective(value, r, None, cfg, {}, jnp.float64)
-    theta0 = {k: (0.0 if k == "k_xi" else v) for k, v in TW.from_params(r).items()}
-    obj, free = TW.freeze(obj, theta0, tuple(k for k in TW.NAMES if k != "k_xi"))
-
-    def vg(th):
-        (loss, aux), g = jax.value_and_grad(obj.value, has_aux=True)(th)
-        return loss, g, aux
-
-    return obj, free, vg
+    return guarded_stand_in(start_fall=True)
 
 
 def test_guarded_walk_tune_backtracks_at_the_floor():

@@ -464,10 +464,11 @@ def test_ladder_area_over_push_times_is_the_mean_of_each_times(s):
     np.testing.assert_array_equal(TW.ladder_area(surv[:, :, :1], b, ladder)[0], per_time[0])
 
 
-def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
-    """With max_drop, tune() ranks the steps by (floor falls, loss): a stand-in loss that
-    keeps falling as k_xi grows, whose floor push falls past k_xi = 0.3, gets back the best
-    step at or below 0.3, not the lowest loss; the log carries the guard's counts."""
+def guarded_stand_in(start_fall: bool = False):
+    """A guarded walking objective for the step choice, no rollouts: the loss falls as k_xi
+    grows; direction 0's floor push falls past k_xi = 0.3, and with ``start_fall`` a second
+    direction's falls at every k_xi (a fall the start already has). Returns (objective,
+    its free leaves (k_xi, from 0), value_and_grad)."""
     import jax.numpy as jnp
 
     r = load_robot("toro")
@@ -475,7 +476,9 @@ def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
     def value(theta):
         loss = -theta["k_xi"]
         fall = (theta["k_xi"] > 0.3).astype(jnp.float64)[None]
-        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": fall > 0, "j_soft": jnp.ones(1),
+        if start_fall:
+            fall = jnp.concatenate([fall, jnp.ones_like(fall)])
+        return loss, {"robust": loss, "deviation": 0.0 * loss, "fallen": fall > 0, "j_soft": jnp.ones(fall.shape),
                       "floor_fallen": fall}
 
     cfg = TW.SMALL_CONFIG._replace(ladder=(0.9, 1.1), max_drop=2.0)
@@ -487,6 +490,14 @@ def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
         (loss, aux), g = jax.value_and_grad(obj.value, has_aux=True)(th)
         return loss, g, aux
 
+    return obj, free, vg
+
+
+def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
+    """With max_drop, tune() ranks the steps by (floor falls, loss): a stand-in loss that
+    keeps falling as k_xi grows, whose floor push falls past k_xi = 0.3, gets back the best
+    step at or below 0.3, not the lowest loss; the log carries the guard's counts."""
+    obj, free, vg = guarded_stand_in()
     theta, log = TW.tune(obj, free, steps=8, lr=0.1, progress=False, vg=vg)
     kept = [e for e in log if e["floor_falls"] == 0]
     assert kept and len(kept) < len(log) and all(e["theta"]["k_xi"] <= 0.3 for e in kept)
