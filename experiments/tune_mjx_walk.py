@@ -358,6 +358,9 @@ def main_mjx_walk(a):
                          checkpoint=checkpoint, resume=resume, backtracks=a.backtracks)
     config["tune_wall_s"] = time.perf_counter() - t_tune
     config["resumed_after_step"] = None if resume is None else len(resume["log"])
+    if a.backtracks is not None:  # the loop stops early after backtracks + 1 rejections in a row
+        config["backtracking"] = {"stopped_early": len(log) <= steps,
+                                  "taken_back": [i for i, e in enumerate(log) if not e.get("accepted", True)]}
     walk = {"replan": cfg.replan} if cfg.replan else {}  # the walk the parameters were tuned on
     params = {**TW.export_params(theta, robot), **walk}
     path = os.path.join(a.out, "result.json")
@@ -366,11 +369,10 @@ def main_mjx_walk(a):
         json.dump(doc, f, indent=1)
     if TW.guarded(cfg):  # the step tune() returned: the best where every floor push stands
         k = best_index(log, TW.guarded_rank)
-        back = [i for i, e in enumerate(log) if not e.get("accepted", True)]
         print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
               f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
               f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}"
-              + (f"; steps taken back: {back}" if a.backtracks is not None else "")
+              + (f"; steps taken back: {config['backtracking']['taken_back']}" if a.backtracks is not None else "")
               + (f"; stopped after {a.backtracks} halvings in a row" if len(log) <= steps else ""))
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "
           f"{ {k: round(v, 4) for k, v in params.items()} }; tuning {config['tune_wall_s']:.1f} s")

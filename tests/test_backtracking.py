@@ -136,3 +136,20 @@ def test_backtracks_is_checked_and_needs_the_guard(tmp_path):
         tune.main(base + ["--backtracks", "2"])
     with pytest.raises(SystemExit, match="backtracks: .*integer >= 0"):
         tune.main(base + ["--max-drop", "1.5", "--backtracks", "-1"])
+
+
+def test_backtracking_cli_on_real_rollouts_records_what_it_took_back(tmp_path):
+    """The CLI end to end on toro's small setting (one push, 0.3 s, 2 steps, float32): the
+    result records the backtracking, every log entry its acceptance, and the chosen params."""
+    from experiments import tune
+
+    doc = tune.main(["--backend", "mjx-walk", "--robot", "toro", "--small", "--gradient", "smoothed", "--samples", "1",
+                     "--ladder", "0.9", "1.1", "--max-drop", "1.5", "--backtracks", "1", "--validate-directions", "0",
+                     "--float32", "--no-progress", "--out", str(tmp_path)])
+    saved = json.load(open(tmp_path / "result.json"))
+    bt = saved["config"]["backtracking"]
+    assert saved["config"]["backtracks"] == 1 and set(bt) == {"stopped_early", "taken_back"}
+    assert all("accepted" in e for e in saved["log"]) and saved["log"][0]["accepted"]
+    assert bt["taken_back"] == [i for i, e in enumerate(saved["log"]) if not e["accepted"]]
+    assert bt["stopped_early"] == (len(saved["log"]) <= 2)
+    assert doc["params"] == saved["params"] and np.isfinite(list(saved["params"].values())).all()
