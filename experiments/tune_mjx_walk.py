@@ -372,8 +372,9 @@ def main_mjx_walk(a):
         print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
               f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
               f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}"
-              + (f"; steps taken back: {config['backtracking']['taken_back']}" if a.backtracks is not None else "")
-              + (f"; stopped after {a.backtracks} halvings in a row" if len(log) <= steps else ""))
+              + (f"; steps taken back: {config['backtracking']['taken_back']}"
+                 + (f"; stopped after {a.backtracks} halvings in a row" if config["backtracking"]["stopped_early"] else "")
+                 if a.backtracks is not None else ""))
     print(f"loss {log[0]['loss']:.4f} -> {min(e['loss'] for e in log):.4f}; params "
           f"{ {k: round(v, 4) for k, v in params.items()} }; tuning {config['tune_wall_s']:.1f} s")
     if a.validate_directions > 0:
