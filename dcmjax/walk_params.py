@@ -22,7 +22,13 @@ inverts):
 * optionally ``replan`` -> (0, 1) (sigmoid, :func:`with_replan_leaf`): the walk's
   re-planning share (``GeneratorParams.replan``), how far the later footsteps follow each
   adjusted one. It decides whether the step after a recovery step is a catch-up step back
-  onto the old plan, which is what tips toro over at its boundary (``experiments.walk_limits``).
+  onto the old plan, which is what tips toro over at its boundary (``experiments.walk_limits``);
+* optionally ``step_vel_mix`` -> (0, 1) (sigmoid, :func:`with_step_vel_mix_leaf`): the velocity
+  mix of the DCM that the *stepping law* judges, apart from ``vel_mix`` (the tracking law's).
+  Untuned it is ``vel_mix``'s; tuned apart it lets the tuner choose when a push makes the
+  robot step without changing what the force law tracks. On toro's untuned walk the stepping
+  law's mix alone at 0.58 holds 285 degrees to 26 N s and more, the tracking law's alone at
+  0.58 takes it from 24 to 21 (``experiments.leaf_ablation``-style scan, README).
 
 :func:`freeze` holds chosen leaves of a walking objective at their values.
 """
@@ -51,7 +57,8 @@ def _logit(p):
 
 def to_params(theta, robot) -> dict:
     """Constrained parameters (dict of scalars): foot_length, foot_width [m], k_xi [1/s],
-    vel_mix, k_rot [N m/rad], d_rot [N m s/rad], sw_frac."""
+    vel_mix, k_rot [N m/rad], d_rot [N m s/rad], sw_frac, and ``replan`` / ``step_vel_mix``
+    where theta has those leaves."""
     sole_l, sole_w = robot.defaults["sole"]
     u = lambda x: _EPS + (1.0 - 2.0 * _EPS) * _sig(x)
     c = robot.defaults["controller"]
@@ -60,16 +67,34 @@ def to_params(theta, robot) -> dict:
             "k_xi": K_MIN + (K_MAX - K_MIN) * _sig(theta["k_xi"]), "vel_mix": _sig(theta["vel_mix"]),
             "k_rot": c["k_rot"] * scale, "d_rot": c["d_rot"] * scale,
             "sw_frac": SW_MIN + (SW_MAX - SW_MIN) * _sig(theta["sw_frac"]),
-            **({"replan": _sig(theta["replan"])} if "replan" in theta else {})}
+            **{k: _sig(theta[k]) for k in SHARE_LEAVES if k in theta}}
+
+
+# optional leaves, each a share in (0, 1) through a sigmoid: name -> (CLI field, what it is)
+SHARE_LEAVES = {"replan": ("tune_replan", "re-planning share"),
+                "step_vel_mix": ("tune_step_vel_mix", "stepping law's velocity mix")}
+
+
+def _with_share_leaf(theta: dict, name: str, start: float) -> dict:
+    field, what = SHARE_LEAVES[name]
+    if not 0.0 < start < 1.0:
+        raise ValueError(f"{field}: the start of the tuned {what} must lie in (0, 1), got {start}")
+    return {**theta, name: _logit(start)}
 
 
 def with_replan_leaf(theta: dict, replan0: float) -> dict:
     """``theta`` with the re-planning share as a tuned leaf, started at ``replan0`` in (0, 1):
     ``replan = sigmoid(theta["replan"])``, the walk's ``GeneratorParams.replan`` (how much
     of each footstep adjustment the later footsteps follow; 0 is the paper's walk)."""
-    if not 0.0 < replan0 < 1.0:
-        raise ValueError(f"tune_replan: the start of the tuned re-planning share must lie in (0, 1), got {replan0}")
-    return {**theta, "replan": _logit(replan0)}
+    return _with_share_leaf(theta, "replan", replan0)
+
+
+def with_step_vel_mix_leaf(theta: dict, start: float) -> dict:
+    """``theta`` with the stepping law's velocity mix as a tuned leaf of its own, started at
+    ``start`` in (0, 1): ``step_vel_mix = sigmoid(theta["step_vel_mix"])``, the walk's
+    ``TscParams.step_vel_mix`` (the DCM that the push-recovery law judges: 1 from the root
+    velocity, 0 from the CoM velocity); ``vel_mix`` then sets the tracking law's alone."""
+    return _with_share_leaf(theta, "step_vel_mix", start)
 
 
 def from_params(robot, foot_length=None, foot_width=None, k_xi=None, vel_mix=0.5, k_rot=None, sw_frac=0.85,

@@ -235,7 +235,10 @@ def main_mjx_walk(a):
         if a.push_jitter is not None:
             TW.jitter_offsets(*a.push_jitter)
         if a.freeze:
-            TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ()))
+            TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ())
+                            + (("step_vel_mix",) if a.tune_step_vel_mix is not None else ()))
+        if a.tune_step_vel_mix is not None:  # the start, before the robot loads
+            TW.with_step_vel_mix_leaf({}, a.tune_step_vel_mix)
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -274,6 +277,11 @@ def main_mjx_walk(a):
             if a.replan is not None:
                 raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
             theta0 = TW.with_replan_leaf(theta0, a.tune_replan)
+        if a.tune_step_vel_mix is not None:
+            theta0 = TW.with_step_vel_mix_leaf(theta0, a.tune_step_vel_mix)
+        elif a.init_params and "step_vel_mix" in init:
+            raise ValueError(f"init_params: {a.init_params} carries a tuned step_vel_mix; pass --tune-step-vel-mix "
+                             f"{init['step_vel_mix']:.6g} to go on tuning it (without, it would be dropped)")
         if a.validate_ensemble is not None:  # checked now, not after the tuning
             k, dt = a.validate_ensemble
             # the validation sweeps run the robot's own gait, pushed cfg.push_time into its single support
@@ -317,6 +325,7 @@ def main_mjx_walk(a):
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
               **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
+              **({"tune_step_vel_mix_start": a.tune_step_vel_mix} if a.tune_step_vel_mix is not None else {}),
               **({"deterministic": True} if a.deterministic else {}),
               **({"freeze": list(a.freeze)} if a.freeze else {}),
               **({"backtracks": a.backtracks} if a.backtracks is not None else {}),
@@ -335,7 +344,8 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start", "aux_settings", "deterministic", "freeze",
+                                                         "tune_replan_start", "tune_step_vel_mix_start", "aux_settings",
+                                                         "deterministic", "freeze",
                                                          "backtracks")
                               if k in config}))
     resume = None

@@ -1,6 +1,7 @@
 """The walking-humanoid tuner (dcmjax.tune_walk): the parameter map, and forward-mode
 gradients through the walking MJX rollout against central finite differences (float64)."""
 
+import json
 import math
 
 import jax
@@ -277,6 +278,58 @@ def test_jvp_along_the_replan_leaf_matches_central_differences(small_objective):
     obj = small_objective
     theta = TW.with_replan_leaf(TW.from_params(obj.robot), 0.5)
     chk = TW.directional_check(obj, theta, {"replan": 1.0}, h=1e-4)
+    print(chk)
+    assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
+    assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
+
+
+@given(theta=st.lists(st.floats(-60.0, 60.0), min_size=8, max_size=8))
+def test_the_step_vel_mix_leaf_stays_a_share_and_inverts(theta):
+    r = load_robot("toro")
+    th = dict(zip(TW.NAMES + ("replan", "step_vel_mix"), theta))
+    p = TW.export_params(th, r)
+    assert 0.0 <= p["step_vel_mix"] <= 1.0 and math.isfinite(p["step_vel_mix"])
+    assert p["vel_mix"] == pytest.approx(float(1.0 / (1.0 + math.exp(-th["vel_mix"]))), rel=1e-6, abs=1e-30)
+    back = TW.export_params(TW.with_step_vel_mix_leaf(TW.from_params(r), 0.58), r)
+    assert back["step_vel_mix"] == pytest.approx(0.58, rel=1e-12)
+    assert "step_vel_mix" not in TW.export_params(TW.from_params(r), r)  # no leaf: the robot's own
+
+
+def test_step_vel_mix_reaches_the_stepping_law_alone():
+    """A tuned step_vel_mix sets TscParams.step_vel_mix (the DCM the push-recovery law
+    judges) and leaves vel_mix (the tracking law's) as it is; without the leaf a robot
+    file's own value stays (the G1's 0)."""
+    from dcmjax.sim import mjx_walk_tsc as W
+
+    r = load_robot("toro")
+    base = W.default_params(r)
+    p = {**TW.export_params(TW.from_params(r), r), "step_vel_mix": 0.58}
+    out = TW.apply_params(base, p)
+    assert float(out.step_vel_mix) == pytest.approx(0.58) and float(out.vel_mix) == pytest.approx(0.5)
+    assert TW.apply_params(base, TW.export_params(TW.from_params(r), r)).step_vel_mix is None
+
+
+def test_tune_step_vel_mix_is_checked_before_the_tuner_builds(tmp_path):
+    from experiments import tune
+
+    for bad in ("0", "1.0", "-0.2", "nan"):
+        with pytest.raises(SystemExit, match=r"tune_step_vel_mix: .*\(0, 1\)"):
+            tune.main(["--backend", "mjx-walk", "--tune-step-vel-mix", bad, "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match=r"freeze: \['step_vel_mix'\] are not tuned leaves"):
+        tune.main(["--backend", "mjx-walk", "--freeze", "step_vel_mix", "--out", str(tmp_path)])
+    r = load_robot("toro")
+    init = tmp_path / "init.json"
+    init.write_text(json.dumps({"params": {**TW.export_params(TW.from_params(r), r), "step_vel_mix": 0.6}}))
+    with pytest.raises(SystemExit, match="init_params: .*step_vel_mix; pass --tune-step-vel-mix 0.6"):
+        tune.main(["--backend", "mjx-walk", "--init-params", str(init), "--out", str(tmp_path)])
+
+
+def test_jvp_along_the_step_vel_mix_leaf_matches_central_differences(small_objective):
+    """The stepping law's velocity mix changes the DCM that eq. (22) judges, so the footstep
+    it moves: a real derivative, checked like the others."""
+    obj = small_objective
+    theta = TW.with_step_vel_mix_leaf(TW.from_params(obj.robot), 0.5)
+    chk = TW.directional_check(obj, theta, {"step_vel_mix": 1.0}, h=1e-4)
     print(chk)
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
     assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
