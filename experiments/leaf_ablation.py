@@ -41,6 +41,22 @@ def ablation_variants(tuned: dict, untuned: dict) -> dict:
     return out
 
 
+def untuned_params(robot, tuned: dict) -> dict:
+    """The robot's untuned walk as the keys ``tuned`` carries: its defaults, ``replan`` 0 (the
+    paper's walk) where the run tuned one, and where it tuned the stepping law's velocity mix
+    apart, the untuned one (the robot file's ``step_vel_mix``, else the untuned ``vel_mix``,
+    which is what the stepping law judges by default)."""
+    from dcmjax.walk_params import export_params, from_params
+
+    untuned = export_params(from_params(robot), robot)
+    if "replan" in tuned:
+        untuned["replan"] = 0.0
+    if "step_vel_mix" in tuned:
+        own = robot.defaults["controller"].get("step_vel_mix")
+        untuned["step_vel_mix"] = float(untuned["vel_mix"] if own is None else own)
+    return untuned
+
+
 def run_ablation(backend, variants: dict, direction_deg: float, impulses, strategy_value: float = 1.0,
                  progress=print) -> dict:
     """Each variant's pushes on ``backend`` (:class:`~dcmjax.sim.mjx_walk_backend.MjxWalkSweepBackend`;
@@ -85,13 +101,13 @@ def main(argv=None) -> dict:
     if a.params:
         raise ValueError("params: the variants come from --run; leave --params out")
     from dcmjax.robots import load_robot
-    from dcmjax.walk_params import export_params, from_params, load_params_for
+    from dcmjax.walk_params import load_params_for
 
     tuned = load_params_for(a.run, load_robot(a.robot or "toro", mjcf=a.mjcf), "run")  # before anything is traced
     from experiments.impulse_scan import scan_setup
 
     robot, backend, imp, strategy = scan_setup(a)
-    untuned = {**export_params(from_params(robot), robot), **({"replan": 0.0} if "replan" in tuned else {})}
+    untuned = untuned_params(robot, tuned)
     variants = ablation_variants(tuned, untuned)
     print(f"{robot.name}, {a.direction:g} deg, {a.strategy}, impulses {imp.tolist()} N s; {a.run}")
     print(f"{'variant':28s} " + " ".join(f"{v:4.0f}" for v in imp) + "   strict")

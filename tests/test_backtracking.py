@@ -140,12 +140,16 @@ def test_backtracks_is_checked_and_needs_the_guard(tmp_path):
 
 def test_backtracking_cli_on_real_rollouts_records_what_it_took_back(tmp_path):
     """The CLI end to end on toro's small setting (one push, 0.3 s, 2 steps, float32): the
-    result records the backtracking, every log entry its acceptance, and the chosen params."""
+    result records the backtracking, every log entry its acceptance, and the chosen params;
+    the optional stepping-mix leaf (``--tune-step-vel-mix``) rides along into the log, the
+    params and the config, and loads back as the stepping law's mix alone."""
+    from dcmjax.sim import mjx_walk_tsc as W
+    from dcmjax.tune_walk import apply_params, load_params_for
     from experiments import tune
 
     doc = tune.main(["--backend", "mjx-walk", "--robot", "toro", "--small", "--gradient", "smoothed", "--samples", "1",
                      "--ladder", "0.9", "1.1", "--max-drop", "1.5", "--backtracks", "1", "--validate-directions", "0",
-                     "--float32", "--no-progress", "--out", str(tmp_path)])
+                     "--tune-step-vel-mix", "0.55", "--float32", "--no-progress", "--out", str(tmp_path)])
     saved = json.load(open(tmp_path / "result.json"))
     bt = saved["config"]["backtracking"]
     assert saved["config"]["backtracks"] == 1 and set(bt) == {"stopped_early", "taken_back"}
@@ -153,3 +157,9 @@ def test_backtracking_cli_on_real_rollouts_records_what_it_took_back(tmp_path):
     assert bt["taken_back"] == [i for i, e in enumerate(saved["log"]) if not e["accepted"]]
     assert bt["stopped_early"] == (len(saved["log"]) <= 2)
     assert doc["params"] == saved["params"] and np.isfinite(list(saved["params"].values())).all()
+    assert saved["config"]["tune_step_vel_mix_start"] == 0.55 and saved["log"][0]["step_vel_mix"] == pytest.approx(0.55)
+    assert 0.0 < saved["params"]["step_vel_mix"] < 1.0 and "step_vel_mix" in saved["log"][-1]["theta"]
+    robot = W.load_robot("toro")
+    loaded = apply_params(W.default_params(robot), load_params_for(str(tmp_path / "result.json"), robot))
+    assert float(loaded.step_vel_mix) == pytest.approx(saved["params"]["step_vel_mix"])
+    assert float(loaded.vel_mix) == pytest.approx(saved["params"]["vel_mix"])

@@ -33,6 +33,22 @@ def test_a_leaf_the_untuned_set_lacks_stays_tuned():
     assert "tuned, replan untuned" not in v and v["untuned"] == {"k_xi": 3.0, "replan": 0.8}
 
 
+def test_the_untuned_walk_has_every_optional_leaf_of_the_run():
+    """A run that tuned ``replan`` / ``step_vel_mix`` is ablated against the paper's walk
+    (replan 0) and the untuned stepping mix (toro: the untuned vel_mix; the G1: its file's 0),
+    not against the tuned values left in the untuned variant."""
+    from dcmjax.robots import load_robot
+    from experiments.leaf_ablation import untuned_params
+
+    toro = load_robot("toro")
+    plain = untuned_params(toro, {"k_xi": 4.0})
+    assert "replan" not in plain and "step_vel_mix" not in plain
+    u = untuned_params(toro, {"k_xi": 4.0, "replan": 0.8, "step_vel_mix": 0.6})
+    assert u["replan"] == 0.0 and u["step_vel_mix"] == u["vel_mix"] == 0.5
+    v = ablation_variants({**u, "replan": 0.8, "step_vel_mix": 0.6, "k_xi": 4.0}, u)
+    assert v["untuned"]["step_vel_mix"] == 0.5 and v["tuned, step_vel_mix untuned"]["step_vel_mix"] == 0.5
+
+
 @given(st.lists(st.booleans(), min_size=1, max_size=30))
 def test_strict_reading_is_the_last_impulse_before_the_first_fall(ok):
     imp = 10.0 + np.arange(len(ok))

@@ -271,13 +271,16 @@ def test_tune_replan_is_checked_before_the_tuner_builds(tmp_path):
         tune.main(["--backend", "mjx-walk", "--tune-replan", "0.5", "--replan", "1", "--out", str(tmp_path)])
 
 
-def test_jvp_along_the_replan_leaf_matches_central_differences(small_objective):
+@pytest.mark.parametrize("leaf", ["replan", "step_vel_mix"])
+def test_jvp_along_the_optional_leaves_matches_central_differences(small_objective, leaf):
     """The re-planning share moves the later footsteps, which the DCM reference of the
-    current step already sees (eq. (4)'s backward recursion): a real derivative, checked
-    like the others."""
+    current step already sees (eq. (4)'s backward recursion); the stepping law's velocity
+    mix changes the DCM that eq. (22) judges, so the footstep it moves: real derivatives,
+    checked like the others."""
     obj = small_objective
-    theta = TW.with_replan_leaf(TW.from_params(obj.robot), 0.5)
-    chk = TW.directional_check(obj, theta, {"replan": 1.0}, h=1e-4)
+    add = {"replan": TW.with_replan_leaf, "step_vel_mix": TW.with_step_vel_mix_leaf}[leaf]
+    theta = add(TW.from_params(obj.robot), 0.5)
+    chk = TW.directional_check(obj, theta, {leaf: 1.0}, h=1e-4)
     print(chk)
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
     assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
@@ -322,17 +325,6 @@ def test_tune_step_vel_mix_is_checked_before_the_tuner_builds(tmp_path):
     init.write_text(json.dumps({"params": {**TW.export_params(TW.from_params(r), r), "step_vel_mix": 0.6}}))
     with pytest.raises(SystemExit, match="init_params: .*step_vel_mix; pass --tune-step-vel-mix 0.6"):
         tune.main(["--backend", "mjx-walk", "--init-params", str(init), "--out", str(tmp_path)])
-
-
-def test_jvp_along_the_step_vel_mix_leaf_matches_central_differences(small_objective):
-    """The stepping law's velocity mix changes the DCM that eq. (22) judges, so the footstep
-    it moves: a real derivative, checked like the others."""
-    obj = small_objective
-    theta = TW.with_step_vel_mix_leaf(TW.from_params(obj.robot), 0.5)
-    chk = TW.directional_check(obj, theta, {"step_vel_mix": 1.0}, h=1e-4)
-    print(chk)
-    assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
-    assert chk["n_smooth"] == chk["n_pushes"] == 1 and chk["rel_err"] < 1e-4, chk
 
 
 def test_combined_objective_is_the_mean_of_its_settings():
