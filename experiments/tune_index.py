@@ -1,6 +1,7 @@
 """``python -m experiments.tune_index [--root docs/tune_mjx_walk] [--out INDEX.md]``: one table of
 every walking tuning run under a folder (each ``result.json`` of ``experiments.tune --backend
-mjx-walk``, at most two levels down): robot, steps, precision, how the validation sweep read
+mjx-walk``, at most two levels down): robot, steps (for a run the backtracking stopped early, the
+last step it took of those configured), precision, how the validation sweep read
 (bisected or strict), the Fig. 5 area ratio and the worst direction's change, the held-out
 gait's area ratio, and a CPU re-reading where the run's folder has one (``cpu_strict/summary.json``).
 A ``result.json`` that is a link (``<robot>/result.json``, the robot's chosen run) is listed as
@@ -39,7 +40,14 @@ def run_row(path: str, root: str) -> dict | None:
     if os.path.isfile(cand):
         summary = json.load(open(cand))
         cpu, cpu_held = summary.get("validation"), summary.get("heldout")
-    return {"run": run, "robot": robot, "steps": cfg.get("steps"), "dtype": cfg.get("dtype"),
+    # a run the backtracking stopped early: its last step taken (results made before
+    # config.backtracking existed: a backtracking run whose log ends before its steps)
+    stopped_at, log = None, doc.get("log") or []
+    if log and cfg.get("backtracks") is not None:
+        last = max(int(e["step"]) for e in log)
+        if (cfg.get("backtracking") or {}).get("stopped_early", last < (cfg.get("steps") or 0)):
+            stopped_at = last
+    return {"run": run, "robot": robot, "steps": cfg.get("steps"), "stopped_at": stopped_at, "dtype": cfg.get("dtype"),
             "reading": v.get("refine") or "bisect", "area_ratio": v.get("area_ratio"), **worst_of(v),
             "heldout_ratio": held.get("area_ratio"),
             "cpu": None if cpu is None else {"area_ratio": cpu["area_ratio"], **worst_of(cpu),
@@ -72,7 +80,8 @@ def markdown(rows: list) -> str:
     for r in rows:
         cpu = "" if r["cpu"] is None else f"{pct(r['cpu']['area_ratio'])}, {worst(r['cpu'])}" + (
             "" if r["cpu"]["heldout_ratio"] is None else f"; held out {pct(r['cpu']['heldout_ratio'])}")
-        lines.append(f"| `{r['run']}` | {r['robot']} | {r['steps']} | {r['dtype']} | {r['reading']} | "
+        steps = r["steps"] if r.get("stopped_at") is None else f"{r['stopped_at']} of {r['steps']} (stopped)"
+        lines.append(f"| `{r['run']}` | {r['robot']} | {steps} | {r['dtype']} | {r['reading']} | "
                      f"{pct(r['area_ratio'])} | {worst(r)} | {pct(r['heldout_ratio'])} | {cpu} |")
     return "\n".join(lines) + "\n"
 

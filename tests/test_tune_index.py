@@ -7,10 +7,13 @@ import pytest
 from experiments.tune_index import collect, main
 
 
-def write_run(folder, before, after, held=None, cpu=None, refine="full"):
+def write_run(folder, before, after, held=None, cpu=None, refine="full", stopped_at=None):
     folder.mkdir(parents=True)
     dirs = [0.0, 90.0, 180.0, 270.0]
-    doc = {"config": {"robot": {"name": "toro"}, "steps": 20, "dtype": "float32"},
+    doc = {"config": {"robot": {"name": "toro"}, "steps": 20, "dtype": "float32",
+                      **({"backtracks": 3, "backtracking": {"stopped_early": True, "taken_back": [1]}}
+                         if stopped_at else {})},
+           **({"log": [{"step": k} for k in (0, 2, stopped_at)]} if stopped_at else {}),
            "validation": {"directions_deg": dirs, "before": {"ankle+step": before}, "after": {"ankle+step": after},
                           "area_ratio": sum(a * a for a in after) / sum(b * b for b in before), "refine": refine}}
     if held is not None:
@@ -40,6 +43,21 @@ def test_rows_carry_each_runs_numbers(tmp_path):
     main(["--root", str(tmp_path), "--out", str(out)])
     text = out.read_text()
     assert "| `b_run` | toro | 20 | float32 | full |" in text and "-3 N s (90)" in text and "-10.0 %" in text
+
+
+def test_a_run_stopped_early_shows_its_last_step(tmp_path):
+    write_run(tmp_path / "early", [20, 20, 40, 10], [21, 20, 40, 10], stopped_at=12)
+    write_run(tmp_path / "full", [20, 20, 40, 10], [21, 20, 40, 10])
+    early, full = collect(str(tmp_path))
+    assert early["stopped_at"] == 12 and full["stopped_at"] is None
+    main(["--root", str(tmp_path), "--out", str(tmp_path / "INDEX.md")])
+    text = (tmp_path / "INDEX.md").read_text()
+    assert "| `early` | toro | 12 of 20 (stopped) |" in text and "| `full` | toro | 20 |" in text
+    # a result made before config.backtracking existed: a backtracking run whose log ends early
+    doc = json.loads((tmp_path / "early" / "result.json").read_text())
+    del doc["config"]["backtracking"]
+    (tmp_path / "early" / "result.json").write_text(json.dumps(doc))
+    assert collect(str(tmp_path))[0]["stopped_at"] == 12
 
 
 def test_a_missing_root_is_named(tmp_path):
