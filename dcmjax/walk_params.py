@@ -45,6 +45,10 @@ K_MIN, K_MAX = 0.5, 20.0
 SW_MIN, SW_MAX = 0.6, 1.0
 _EPS = 1e-6
 NAMES = ("foot_l", "foot_w", "k_xi", "vel_mix", "k_rot", "sw_frac")
+# optional leaves, each a share in (0, 1) through a sigmoid: name -> (the CLI's option field
+# ``experiments.tune --tune-...``, what it is)
+SHARE_LEAVES = {"replan": ("tune_replan", "re-planning share"),
+                "step_vel_mix": ("tune_step_vel_mix", "stepping law's velocity mix")}
 
 
 def _sig(x):
@@ -70,15 +74,16 @@ def to_params(theta, robot) -> dict:
             **{k: _sig(theta[k]) for k in SHARE_LEAVES if k in theta}}
 
 
-# optional leaves, each a share in (0, 1) through a sigmoid: name -> (CLI field, what it is)
-SHARE_LEAVES = {"replan": ("tune_replan", "re-planning share"),
-                "step_vel_mix": ("tune_step_vel_mix", "stepping law's velocity mix")}
-
-
-def _with_share_leaf(theta: dict, name: str, start: float) -> dict:
+def check_share_start(name: str, start) -> None:
+    """ValueError naming the CLI field of the optional leaf ``name`` unless its start lies in (0, 1)."""
     field, what = SHARE_LEAVES[name]
     if not 0.0 < start < 1.0:
         raise ValueError(f"{field}: the start of the tuned {what} must lie in (0, 1), got {start}")
+
+
+def with_share_leaf(theta: dict, name: str, start: float) -> dict:
+    """``theta`` with the optional leaf ``name`` (a key of :data:`SHARE_LEAVES`) started at ``start``."""
+    check_share_start(name, start)
     return {**theta, name: _logit(start)}
 
 
@@ -86,7 +91,7 @@ def with_replan_leaf(theta: dict, replan0: float) -> dict:
     """``theta`` with the re-planning share as a tuned leaf, started at ``replan0`` in (0, 1):
     ``replan = sigmoid(theta["replan"])``, the walk's ``GeneratorParams.replan`` (how much
     of each footstep adjustment the later footsteps follow; 0 is the paper's walk)."""
-    return _with_share_leaf(theta, "replan", replan0)
+    return with_share_leaf(theta, "replan", replan0)
 
 
 def with_step_vel_mix_leaf(theta: dict, start: float) -> dict:
@@ -94,7 +99,7 @@ def with_step_vel_mix_leaf(theta: dict, start: float) -> dict:
     ``start`` in (0, 1): ``step_vel_mix = sigmoid(theta["step_vel_mix"])``, the walk's
     ``TscParams.step_vel_mix`` (the DCM that the push-recovery law judges: 1 from the root
     velocity, 0 from the CoM velocity); ``vel_mix`` then sets the tracking law's alone."""
-    return _with_share_leaf(theta, "step_vel_mix", start)
+    return with_share_leaf(theta, "step_vel_mix", start)
 
 
 def from_params(robot, foot_length=None, foot_width=None, k_xi=None, vel_mix=0.5, k_rot=None, sw_frac=0.85,

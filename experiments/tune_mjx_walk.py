@@ -234,11 +234,12 @@ def main_mjx_walk(a):
             TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
         if a.push_jitter is not None:
             TW.jitter_offsets(*a.push_jitter)
+        # the optional leaves asked for (--tune-replan, --tune-step-vel-mix): name -> start
+        shares = {name: getattr(a, field) for name, (field, _) in TW.SHARE_LEAVES.items() if getattr(a, field) is not None}
+        for name, start in shares.items():  # before the robot loads
+            TW.check_share_start(name, start)
         if a.freeze:
-            TW.check_freeze(a.freeze, TW.NAMES + (("replan",) if a.tune_replan is not None else ())
-                            + (("step_vel_mix",) if a.tune_step_vel_mix is not None else ()))
-        if a.tune_step_vel_mix is not None:  # the start, before the robot loads
-            TW.with_step_vel_mix_leaf({}, a.tune_step_vel_mix)
+            TW.check_freeze(a.freeze, TW.NAMES + tuple(shares))
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -273,13 +274,11 @@ def main_mjx_walk(a):
                 theta0 = TW.from_params(robot, **init)
             except ValueError as e:
                 raise ValueError(f"init_params: {e}") from None
-        if a.tune_replan is not None:
-            if a.replan is not None:
-                raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
-            theta0 = TW.with_replan_leaf(theta0, a.tune_replan)
-        if a.tune_step_vel_mix is not None:
-            theta0 = TW.with_step_vel_mix_leaf(theta0, a.tune_step_vel_mix)
-        elif a.init_params and "step_vel_mix" in init:
+        if a.tune_replan is not None and a.replan is not None:
+            raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
+        for name, start in shares.items():
+            theta0 = TW.with_share_leaf(theta0, name, start)
+        if a.tune_step_vel_mix is None and a.init_params and "step_vel_mix" in init:
             raise ValueError(f"init_params: {a.init_params} carries a tuned step_vel_mix; pass --tune-step-vel-mix "
                              f"{init['step_vel_mix']:.6g} to go on tuning it (without, it would be dropped)")
         if a.validate_ensemble is not None:  # checked now, not after the tuning
@@ -324,8 +323,7 @@ def main_mjx_walk(a):
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
-              **({"tune_replan_start": a.tune_replan} if a.tune_replan is not None else {}),
-              **({"tune_step_vel_mix_start": a.tune_step_vel_mix} if a.tune_step_vel_mix is not None else {}),
+              **{f"{TW.SHARE_LEAVES[name][0]}_start": start for name, start in shares.items()},
               **({"deterministic": True} if a.deterministic else {}),
               **({"freeze": list(a.freeze)} if a.freeze else {}),
               **({"backtracks": a.backtracks} if a.backtracks is not None else {}),
@@ -344,9 +342,8 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         "tune_replan_start", "tune_step_vel_mix_start", "aux_settings",
-                                                         "deterministic", "freeze",
-                                                         "backtracks")
+                                                         *(f"{field}_start" for field, _ in TW.SHARE_LEAVES.values()),
+                                                         "aux_settings", "deterministic", "freeze", "backtracks")
                               if k in config}))
     resume = None
     if os.path.isfile(ckpt_path):
