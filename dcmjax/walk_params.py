@@ -28,7 +28,7 @@ inverts):
   Untuned it is ``vel_mix``'s; tuned apart it lets the tuner choose when a push makes the
   robot step without changing what the force law tracks. On toro's untuned walk the stepping
   law's mix alone at 0.58 holds 285 degrees to 26 N s and more, the tracking law's alone at
-  0.58 takes it from 24 to 21 (``experiments.leaf_ablation``-style scan, README).
+  0.58 takes it from 24 to 21 (``experiments.leaf_ablation``-style scan, docs/tune_mjx_walk/LOG.md).
 
 :func:`freeze` holds chosen leaves of a walking objective at their values.
 """
