@@ -238,6 +238,8 @@ def main_mjx_walk(a):
         shares = {name: getattr(a, field) for name, (field, _) in TW.SHARE_LEAVES.items() if getattr(a, field) is not None}
         for name, start in shares.items():  # before the robot loads
             TW.check_share_start(name, start)
+        if a.tune_replan is not None and a.replan is not None:
+            raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
         if a.freeze:
             TW.check_freeze(a.freeze, TW.NAMES + tuple(shares))
         robot = load(a)
@@ -274,8 +276,6 @@ def main_mjx_walk(a):
                 theta0 = TW.from_params(robot, **init)
             except ValueError as e:
                 raise ValueError(f"init_params: {e}") from None
-        if a.tune_replan is not None and a.replan is not None:
-            raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
         for name, start in shares.items():
             theta0 = TW.with_share_leaf(theta0, name, start)
         if a.tune_step_vel_mix is None and a.init_params and "step_vel_mix" in init:

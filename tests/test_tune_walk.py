@@ -318,6 +318,8 @@ def test_tune_step_vel_mix_is_checked_before_the_tuner_builds(tmp_path):
     for bad in ("0", "1.0", "-0.2", "nan"):
         with pytest.raises(SystemExit, match=r"tune_step_vel_mix: .*\(0, 1\)"):
             tune.main(["--backend", "mjx-walk", "--tune-step-vel-mix", bad, "--out", str(tmp_path)])
+    with pytest.raises(SystemExit, match="tune_replan: .*--replan fixes it"):
+        tune.main(["--backend", "mjx-walk", "--tune-replan", "0.5", "--replan", "0.3", "--out", str(tmp_path)])
     with pytest.raises(SystemExit, match=r"freeze: \['step_vel_mix'\] are not tuned leaves"):
         tune.main(["--backend", "mjx-walk", "--freeze", "step_vel_mix", "--out", str(tmp_path)])
     r = load_robot("toro")
