@@ -16,7 +16,7 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 D=/tmp/tuneX; mkdir -p $D
 LEFT=$(python3 -c "print(int(${BUDGET:-585} - ($EPOCHREALTIME - $T0)))")
 t1=$EPOCHREALTIME
-timeout $LEFT python3 -m experiments.tune --backend mjx-walk --robot toro --steps ${STEPS:-16} --lr 0.03 --float32 --horizon 3.0 \
+timeout $LEFT python3 -m experiments.tune --backend mjx-walk --robot toro --steps ${STEPS:-18} --lr 0.03 --float32 --horizon 3.0 \
   --w-dev 0.01 --directions 24 --ladder 0.7 0.85 1.0 1.1 1.2 1.3 --w-worst 4 --max-drop 1.5 --guard-levels 2 --backtracks 3 --tune-step-vel-mix 0.58 \
   --gradient smoothed --samples 4 --sigma 0.2 \
   --init-params $G/init_params.json --tune-replan 0.8002837896347046 --boundary $G/boundary/b_main_results.json \
