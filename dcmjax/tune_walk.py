@@ -327,6 +327,19 @@ def _entry(obj):
     return entry
 
 
+def best_logged(obj: WalkObjective, log):
+    """``(index, theta)``: the logged entry that :func:`tune` would return among ``log`` (a
+    checkpoint's entries), without evaluating another: the lowest loss, or with the guard
+    (floor falls, loss), among the accepted entries. For a run its time limit killed; theta
+    holds every leaf as floats."""
+    from .optim import best_index
+
+    if not log:
+        raise ValueError("log: no logged step to choose from")
+    k = best_index(log, guarded_rank if guarded(obj.config) else None)
+    return k, dict(log[k]["theta"])
+
+
 def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None,
          checkpoint=None, resume=None, backtracks: int | None = None):
     """The package's optax loop (:func:`dcmjax.optim.optax_loop`) with forward-mode gradients.

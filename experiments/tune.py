@@ -86,6 +86,10 @@ def parse(argv=None):
                     help="mjx-walk, --max-drop: take back a step where a floor push falls that stood at the start, "
                          "and retry it at half length, up to R times in a row before the run stops (default: no "
                          "backtracking, the guard only ranks the steps)")
+    ap.add_argument("--finish", action="store_true",
+                    help="mjx-walk: take no more steps: write result.json (and run the validations) from OUT/checkpoint.json, "
+                         "left by the same command that a time limit killed; the parameters are the logged step the "
+                         "loop would have returned (the guard's choice)")
     ap.add_argument("--replan", type=float, default=None,
                     help="mjx-walk: tune on a walk that re-plans with each adjusted footstep (GeneratorParams.replan "
                          "in [0, 1]); the tuned params carry it and every validation sweep runs with it")

@@ -230,6 +230,8 @@ def main_mjx_walk(a):
             if a.max_drop is None:
                 raise ValueError("backtracks: takes back steps that break the max_drop guard; pass --max-drop too")
             check_backtracks(a.backtracks)
+        if a.finish and not os.path.isfile(os.path.join(a.out, "checkpoint.json")):
+            raise ValueError(f"finish: no checkpoint.json in {a.out} to finish from")
         if a.validate_ensemble is not None:  # K and DT before the robot loads; the times' range below
             TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
         if a.push_jitter is not None:
@@ -361,8 +363,17 @@ def main_mjx_walk(a):
         os.replace(tmp, ckpt_path)
 
     t_tune = time.perf_counter()
-    theta, log = TW.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress, vg=vg,
-                         checkpoint=checkpoint, resume=resume, backtracks=a.backtracks)
+    if a.finish:  # a killed run: its logged steps as they are, none evaluated again
+        if resume is None:
+            sys.exit(f"error: finish: {ckpt_path} was written by another configuration (pass the killed run's options)")
+        log = list(resume["log"])
+        k, theta = TW.best_logged(obj, log)
+        config["finished_from_checkpoint"] = {"logged_steps": len(log), "chosen_step": k,
+                                              "steps_wall_s": sum(e["wall_s"] for e in log)}
+        print(f"finish: {len(log)} logged steps in {ckpt_path}, step {k} chosen")
+    else:
+        theta, log = TW.tune(obj, theta0, steps=steps, lr=a.lr, progress=not a.no_progress, vg=vg,
+                             checkpoint=checkpoint, resume=resume, backtracks=a.backtracks)
     config["tune_wall_s"] = time.perf_counter() - t_tune
     config["resumed_after_step"] = None if resume is None else len(resume["log"])
     if a.backtracks is not None:  # the loop stops early after backtracks + 1 rejections in a row

@@ -550,3 +550,33 @@ def test_guarded_tune_returns_the_best_step_whose_floor_pushes_stand():
     assert kept and len(kept) < len(log) and all(e["theta"]["k_xi"] <= 0.3 for e in kept)
     assert float(theta["k_xi"]) == pytest.approx(max(e["theta"]["k_xi"] for e in kept))
     assert min(e["loss"] for e in log) < min(e["loss"] for e in kept)
+
+
+def test_finish_chooses_the_logged_step_tune_would_return(tmp_path):
+    """A killed run's checkpoint: best_logged picks, among the logged entries alone, the one
+    tune() returns (the guard's (floor falls, loss) order), and on tune()'s whole log the
+    theta tune() returned; --finish without a checkpoint, or with another configuration's,
+    is named."""
+    import json
+
+    from experiments import tune
+
+    obj, free, vg = guarded_stand_in()
+    docs = []
+    theta, log = TW.tune(obj, free, steps=8, lr=0.1, progress=False, vg=vg,
+                         checkpoint=lambda d: docs.append(json.loads(json.dumps(d))))  # as written to disk
+    k, th = TW.best_logged(obj, log)
+    assert th == log[k]["theta"] and th["k_xi"] == pytest.approx(float(theta["k_xi"]))
+    ckpt = docs[-1]["log"]  # the entries a kill after the last step leaves (no final entry)
+    assert len(ckpt) == len(log) - 1
+    k, th = TW.best_logged(obj, ckpt)
+    rank = [(e["floor_falls"], e["loss"]) for e in ckpt]
+    assert rank[k] == min(rank) and ckpt[k]["floor_falls"] == 0 and th["k_xi"] <= 0.3
+    with pytest.raises(ValueError, match="^log: no logged step"):
+        TW.best_logged(obj, [])
+    base = ["--backend", "mjx-walk", "--gradient", "smoothed", "--finish", "--no-progress", "--out", str(tmp_path)]
+    with pytest.raises(SystemExit, match="finish: no checkpoint.json in"):
+        tune.main(base)
+    json.dump({"key": {"robot": "another"}, "log": ckpt}, open(tmp_path / "checkpoint.json", "w"))
+    with pytest.raises(SystemExit, match="finish: .* another configuration"):
+        tune.main(base)
