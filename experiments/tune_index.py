@@ -1,10 +1,12 @@
 """``python -m experiments.tune_index [--root docs/tune_mjx_walk] [--out INDEX.md]``: one table of
 every walking tuning run under a folder (each ``result.json`` of ``experiments.tune --backend
 mjx-walk``, at most two levels down): robot, steps (for a run the backtracking stopped early, the
-last step it took of those configured), precision, how the validation sweep read
+last step it took of those configured; for a run a time limit killed and ``--finish`` wrote, the last
+step it logged), precision, how the validation sweep read
 (bisected or strict), the Fig. 5 area ratio and the worst direction's change, the held-out
 gait's area ratio, and a CPU re-reading where the run's folder has one (``cpu_strict/summary.json``).
-A ``result.json`` that is a link (``<robot>/result.json``, the robot's chosen run) is listed as
+A run with no validation sweep of its own (``--validate-directions 0``) is listed by its CPU re-reading
+alone. A ``result.json`` that is a link (``<robot>/result.json``, the robot's chosen run) is listed as
 such, with the run it points to. Printed, and written as Markdown to ``--out`` (default ``ROOT/INDEX.md``)."""
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ def run_row(path: str, root: str) -> dict | None:
     except (OSError, ValueError):
         return None
     v = doc.get("validation")
-    if not isinstance(v, dict) or "before" not in v:
-        return None
     cfg = doc.get("config") or {}
+    has_v = isinstance(v, dict) and "before" in v
+    if not has_v and cfg.get("backend") != "mjx-walk":
+        return None
     robot = cfg.get("robot")
     robot = robot.get("name") if isinstance(robot, dict) else robot
     held = doc.get("heldout") or {}
@@ -40,6 +43,8 @@ def run_row(path: str, root: str) -> dict | None:
     if os.path.isfile(cand):
         summary = json.load(open(cand))
         cpu, cpu_held = summary.get("validation"), summary.get("heldout")
+    if not has_v and cpu is None:  # a walking run read nowhere yet
+        return None
     # a run the backtracking stopped early: its last step taken (results made before
     # config.backtracking existed: a backtracking run whose log ends before its steps)
     stopped_at, log = None, doc.get("log") or []
@@ -47,8 +52,12 @@ def run_row(path: str, root: str) -> dict | None:
         last = max(int(e["step"]) for e in log)
         if (cfg.get("backtracking") or {}).get("stopped_early", last < (cfg.get("steps") or 0)):
             stopped_at = last
+    fin = cfg.get("finished_from_checkpoint")  # a run its time limit killed, finished with --finish
     return {"run": run, "robot": robot, "steps": cfg.get("steps"), "stopped_at": stopped_at, "dtype": cfg.get("dtype"),
-            "reading": v.get("refine") or "bisect", "area_ratio": v.get("area_ratio"), **worst_of(v),
+            "killed_at": None if fin is None else int(fin["logged_steps"]) - 1,
+            "reading": (v.get("refine") or "bisect") if has_v else "none (CPU only)",
+            "area_ratio": v.get("area_ratio") if has_v else None,
+            **(worst_of(v) if has_v else {"worst_ns": None, "worst_deg": None}),
             "heldout_ratio": held.get("area_ratio"),
             "cpu": None if cpu is None else {"area_ratio": cpu["area_ratio"], **worst_of(cpu),
                                              "heldout_ratio": None if cpu_held is None else cpu_held["area_ratio"]}}
@@ -74,13 +83,15 @@ def collect(root: str) -> list:
 
 def markdown(rows: list) -> str:
     pct = lambda x: "" if x is None else f"{100 * (x - 1):+.1f} %"
-    worst = lambda r: f"{r['worst_ns']:+.0f} N s ({r['worst_deg']:g})"
+    worst = lambda r: "" if r["worst_ns"] is None else f"{r['worst_ns']:+.0f} N s ({r['worst_deg']:g})"
     lines = ["| run | robot | steps | precision | reading | Fig. 5 area | worst direction | held out | CPU re-reading |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         cpu = "" if r["cpu"] is None else f"{pct(r['cpu']['area_ratio'])}, {worst(r['cpu'])}" + (
             "" if r["cpu"]["heldout_ratio"] is None else f"; held out {pct(r['cpu']['heldout_ratio'])}")
         steps = r["steps"] if r.get("stopped_at") is None else f"{r['stopped_at']} of {r['steps']} (stopped)"
+        if r.get("killed_at") is not None:
+            steps = f"{r['killed_at']} of {r['steps']} (killed; --finish)"
         lines.append(f"| `{r['run']}` | {r['robot']} | {steps} | {r['dtype']} | {r['reading']} | "
                      f"{pct(r['area_ratio'])} | {worst(r)} | {pct(r['heldout_ratio'])} | {cpu} |")
     return "\n".join(lines) + "\n"

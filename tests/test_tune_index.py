@@ -75,3 +75,26 @@ def test_the_committed_index_is_current(tmp_path):
     main(["--root", root, "--out", str(out)])
     with open(os.path.join(root, "INDEX.md")) as f:
         assert f.read() == out.read_text()
+
+
+def test_a_killed_run_read_on_the_cpu_alone_is_listed(tmp_path):
+    """A walking run with no validation of its own (--validate-directions 0), finished from its
+    checkpoint (--finish): listed by its CPU re-reading, its steps as the last logged one; the
+    same without a CPU reading (nothing read yet) is left out."""
+    for name, cpu in (("box", True), ("unread", False)):
+        folder = tmp_path / name
+        folder.mkdir()
+        doc = {"config": {"backend": "mjx-walk", "robot": {"name": "toro"}, "steps": 26, "dtype": "float32",
+                          "finished_from_checkpoint": {"logged_steps": 25, "chosen_step": 24}}}
+        (folder / "result.json").write_text(json.dumps(doc))
+        if cpu:
+            (folder / "cpu_strict").mkdir()
+            (folder / "cpu_strict" / "summary.json").write_text(json.dumps({"validation": {
+                "directions_deg": [0.0, 90.0], "before": [20, 20], "after": [22, 9], "area_ratio": 0.7},
+                "heldout": {"directions_deg": [0.0, 90.0], "before": [20, 20], "after": [20, 20], "area_ratio": 1.0}}))
+    (row,) = collect(str(tmp_path))
+    assert row["run"] == "box" and row["killed_at"] == 24 and row["area_ratio"] is None and row["worst_ns"] is None
+    assert row["cpu"]["worst_ns"] == -11.0 and row["cpu"]["heldout_ratio"] == 1.0
+    main(["--root", str(tmp_path), "--out", str(tmp_path / "INDEX.md")])
+    text = (tmp_path / "INDEX.md").read_text()
+    assert "| `box` | toro | 24 of 26 (killed; --finish) | float32 | none (CPU only) |  |  |  | -30.0 %, -11 N s (90); held out +0.0 % |" in text
