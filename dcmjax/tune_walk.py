@@ -336,8 +336,14 @@ def best_logged(obj: WalkObjective, log):
 
     if not log:
         raise ValueError("log: no logged step to choose from")
-    k = best_index(log, guarded_rank if guarded(obj.config) else None)
+    k = best_index(log, log_rank(obj.config))
     return k, dict(log[k]["theta"])
+
+
+def log_rank(cfg: WalkTuneConfig):
+    """How :func:`tune` orders its log entries (the lowest wins): with the guard (floor
+    falls, loss), else None (the loss)."""
+    return guarded_rank if guarded(cfg) else None
 
 
 def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, progress: bool = True, vg=None,
@@ -385,5 +391,5 @@ def tune(obj: WalkObjective, theta0=None, steps: int = 20, lr: float = 0.1, prog
 
     return optax_loop(update, theta, opt.init(theta), steps, entry, final_entry, "tune-mjx-walk",
                       ("foot_length", "k_xi", "vel_mix"), progress, on_step, state,
-                      guarded_rank if guarded(obj.config) else None, None if backtracks is None else floor_kept,
+                      log_rank(obj.config), None if backtracks is None else floor_kept,
                       backtracks or 0)

@@ -200,7 +200,7 @@ def main_mjx_walk(a):
     if not a.float32:
         jax.config.update("jax_enable_x64", True)
     from dcmjax import tune_walk as TW
-    from dcmjax.optim import best_index, check_backtracks
+    from dcmjax.optim import check_backtracks
     from experiments.robot_args import load
 
     t0 = time.perf_counter()
@@ -386,7 +386,7 @@ def main_mjx_walk(a):
     with open(path, "w") as f:
         json.dump(doc, f, indent=1)
     if TW.guarded(cfg):  # the step tune() returned: the best where every floor push stands
-        k = best_index(log, TW.guarded_rank)
+        k, _ = TW.best_logged(obj, log)
         print(f"guard (a push {cfg.max_drop:g} N s below each direction's boundary must stand): step {k} chosen, loss "
               f"{log[k]['loss']:.4f}, {log[k]['floor_falls']:g} floor falls; steps without one: "
               f"{[i for i, e in enumerate(log) if e['floor_falls'] == 0]}"
