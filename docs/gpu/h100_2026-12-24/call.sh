@@ -32,9 +32,12 @@ for a, b in (("l2", "l0"), ("f5w", "f5c")):
         d = sum(int(np.sum(np.asarray(x[k]) != np.asarray(y[k]))) for k in x); n = sum(np.size(x[k]) for k in x)
         print(f"{a} vs {b}: {d}/{n} cells differ")
     except Exception as e: print(a, b, "not compared:", e)
-try:
+try:  # the map's 0.05 s slice is the Fig. 5 sweep (12 phases over T_SS + T_DS = 0.6 s: a step of 0.05 s)
     pm, f5 = json.load(open(o + "pm.json")), ld("f5c")
-    print("phase map push times", pm["push_times_s"])
+    i = int(np.argmin(np.abs(np.asarray(pm["push_times_s"]) - 0.05)))
+    for k in f5:
+        d = int(np.sum(np.asarray(pm["max_push_ns"][k][i]) != np.asarray(f5[k])))
+        print(f"phase map at {pm['push_times_s'][i]:g} s vs the cold Fig. 5 sweep, {k}: {d}/{len(f5[k])} cells differ")
 except Exception as e: print("phase map:", e)
 PY
 pack
