@@ -12,10 +12,12 @@ strategy and impulse level goes through the same batched passes of one sweep
 call. Every other option is the Fig. 5 sweep's (``fig5_polar_sweep --help``).
 
 Writes DIR/results.json (``push_times_s``, ``directions_deg``, ``max_push_ns`` as
-``{strategy: [[N s per direction] per push time]}``, ``saturated``, the configuration, the
-robot and the timing), DIR/results.csv, DIR/heatmap_<strategy>.png (push time x direction),
-DIR/polar_slices.png and DIR/cells.jsonl (a killed run restarted with the same options
-resumes from it).
+``{strategy: [[N s per direction] per push time]}``, ``saturated``, ``fig5_slice``: the index
+of the push time of the Fig. 5 sweep with the same options (``--push-time``, 0.05 s by default)
+where the map has it, else null; the configuration, the robot and the timing), DIR/results.csv,
+DIR/heatmap_<strategy>.png (push time x direction; the Fig. 5 slice outlined),
+DIR/polar_slices.png (the Fig. 5 slice drawn bold) and DIR/cells.jsonl (a killed run restarted
+with the same options resumes from it).
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ def main(argv=None):
         robot = resolve(a, default_robot="toro" if a.backend == "mjx" else None)
         times = push_times_of(a)
         a.push_times_list = times
+        fig5_time = a.push_time  # the Fig. 5 sweep's push time with these options (--push-time)
         cfg = sweep_config(a, strategies).validate()
         if a.mjx_standing:
             raise ValueError("mjx_standing: the phase map pushes the walking robot")
@@ -92,7 +95,8 @@ def main(argv=None):
     t_setup = time.perf_counter() - t0
     res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra}, push_times=times)
     wall = time.perf_counter() - t0
-    doc = write_map(a.out, cfg, res, times, {**extra, "timing": dict(timed.summary(), setup_s=t_setup, wall_s=wall)})
+    doc = write_map(a.out, cfg, res, times, {**extra, "timing": dict(timed.summary(), setup_s=t_setup, wall_s=wall)},
+                    fig5_slice=fig5_row(times, fig5_time))
     draw_map(a.out, doc, a.t_ss, title=f"{a.backend.upper()}, {extra['robot']['name']}")
     print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}); wrote {a.out}/results.json, "
           f"results.csv, heatmap_*.png, polar_slices.png")
@@ -104,15 +108,24 @@ def main(argv=None):
     return doc
 
 
-def write_map(out_dir, cfg, res, times, extra) -> dict:
-    """results.json and results.csv of a phase map; returns the JSON document."""
+def fig5_row(times, fig5_time, tol: float = 1e-6):
+    """Index of ``fig5_time`` [s] (the Fig. 5 sweep's push time) among the map's push ``times``
+    [s] (within ``tol``), or None where the map does not have it."""
+    hits = [k for k, t in enumerate(times) if abs(float(t) - float(fig5_time)) <= tol]
+    return hits[0] if hits else None
+
+
+def write_map(out_dir, cfg, res, times, extra, fig5_slice=None) -> dict:
+    """results.json and results.csv of a phase map; returns the JSON document. ``fig5_slice``:
+    the index of the Fig. 5 sweep's push time in ``times`` (:func:`fig5_row`), or None."""
     import dataclasses
 
     os.makedirs(out_dir, exist_ok=True)
     doc = {"config": {**dataclasses.asdict(cfg), **extra}, "push_times_s": [float(t) for t in times],
            "directions_deg": [float(d) for d in res["directions_deg"]],
            "max_push_ns": {s: np.asarray(res[s], float).tolist() for s in cfg.strategies},
-           "saturated": {s: np.asarray(res[s + ":saturated"], bool).tolist() for s in cfg.strategies}}
+           "saturated": {s: np.asarray(res[s + ":saturated"], bool).tolist() for s in cfg.strategies},
+           "fig5_slice": fig5_slice}
     with open(os.path.join(out_dir, "results.json"), "w") as f:
         json.dump(doc, f, indent=1)
     with open(os.path.join(out_dir, "results.csv"), "w") as f:
@@ -133,9 +146,13 @@ def _edges(x):
 
 
 def draw_map(out_dir, doc, t_ss, title=""):
-    """A heat map (push time x direction) per strategy and the polar slices."""
+    """A heat map (push time x direction) per strategy and the polar slices; the Fig. 5 slice
+    (``doc["fig5_slice"]``, where set) outlined in the maps and drawn bold in the slices."""
+    from matplotlib.patches import Rectangle
+
     from dcmjax.plot import _figure
 
+    k5 = doc.get("fig5_slice")
     times, dirs = np.asarray(doc["push_times_s"]), np.asarray(doc["directions_deg"])
     vmax = max(np.max(v) for v in doc["max_push_ns"].values())
     for s, v in doc["max_push_ns"].items():
@@ -150,6 +167,10 @@ def draw_map(out_dir, doc, t_ss, title=""):
         if tt[0] < t_ss < tt[-1]:  # only where the map reaches the double support (else it widens the axis)
             ax.axhline(t_ss, color="w", ls="--", lw=1)
             ax.text(dd[-1], t_ss, " double support", color="w", va="bottom", ha="right", fontsize=8)
+        if k5 is not None:
+            ax.add_patch(Rectangle((dd[0], tt[k5]), dd[-1] - dd[0], tt[k5 + 1] - tt[k5], fill=False, ec="w", lw=1.5))
+            ax.text(dd[-1], tt[k5 + 1], f"Fig. 5 sweep ({times[k5]:g} s) ", color="w", va="bottom", ha="right",
+                    fontsize=8)
         ax.set_xlabel("push direction [deg] (0 forward, 90 left, 180 backward)")
         ax.set_ylabel("push start into the right-stance SS [s]")
         ax.set_xticks(np.arange(0, 360, 45))
@@ -164,7 +185,9 @@ def draw_map(out_dir, doc, t_ss, title=""):
         ax.set_theta_zero_location("N")
         for k, t in enumerate(times):
             c = (0.1 + 0.8 * k / max(1, len(times) - 1), 0.2, 0.9 - 0.8 * k / max(1, len(times) - 1))
-            ax.plot(th, np.append(v[k], v[k][0]), color=c, lw=1.2, ls="-" if t < t_ss else ":", label=f"{t:.3f} s")
+            fig5 = k == k5
+            ax.plot(th, np.append(v[k], v[k][0]), color="k" if fig5 else c, lw=2.4 if fig5 else 1.2,
+                    ls="-" if t < t_ss else ":", label=f"{t:.3f} s" + (" (Fig. 5)" if fig5 else ""), zorder=3 if fig5 else 2)
         ax.set_rmax(vmax * 1.05)
         ax.set_title(f"{s} [N s]", pad=14)
         if i == 0:

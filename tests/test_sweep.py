@@ -286,13 +286,22 @@ def test_phase_map_slice_equals_the_fig5_sweep(tmp_path):
     common = ["--backend", "lip", "--directions", "4", "--resolution", "2", "--settle", "2.5", "--no-progress"]
     fig5 = fig5_polar_sweep.main(common + ["--out", str(tmp_path / "f5")])
     pm = push_phase_map.main(common + ["--push-times", "0.05,0.55", "--out", str(tmp_path / "pm")])
-    assert pm["push_times_s"] == [0.05, 0.55]
+    assert pm["push_times_s"] == [0.05, 0.55] and pm["fig5_slice"] == 0
     for s in ("ankle", "ankle+step"):
         assert pm["max_push_ns"][s][0] == fig5["max_push_ns"][s]
         assert len(pm["max_push_ns"][s][1]) == 4
     assert (tmp_path / "pm" / "heatmap_ankle_step.png").exists() and (tmp_path / "pm" / "polar_slices.png").exists()
     again = push_phase_map.main(common + ["--push-times", "0.05,0.55", "--out", str(tmp_path / "pm")])
     assert again["max_push_ns"] == pm["max_push_ns"] and again["config"]["timing"]["calls"] == 0
+
+
+def test_fig5_row_finds_the_fig5_push_time_in_the_map():
+    from experiments.push_phase_map import fig5_row
+
+    assert fig5_row([0.0, 0.05, 0.1], 0.05) == 1
+    assert fig5_row([round(t, 6) for t in np.arange(12) * 0.6 / 12], 0.05) == 1  # --phases 12 over 0.6 s
+    assert fig5_row([0.0, 0.1], 0.05) is None
+    assert fig5_row([0.244, 0.25, 0.256], 0.25) == 1  # --push-time 0.25 (the held-out setting)
 
 
 def test_stumble_option_reaches_the_generator_and_is_refused_where_nothing_steps(tmp_path):
