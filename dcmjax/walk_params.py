@@ -28,7 +28,12 @@ inverts):
   Untuned it is ``vel_mix``'s; tuned apart it lets the tuner choose when a push makes the
   robot step without changing what the force law tracks. On toro's untuned walk the stepping
   law's mix alone at 0.58 holds 285 degrees to 26 N s and more, the tracking law's alone at
-  0.58 takes it from 24 to 21 (``experiments.leaf_ablation``-style scan, docs/tune_mjx_walk/LOG.md).
+  0.58 takes it from 24 to 21 (``experiments.leaf_ablation``-style scan, docs/tune_mjx_walk/LOG.md);
+* optionally ``foot_x`` -> the virtual foot's forward shift ``foot_shift = s_max(L) tanh(.)`` [m]
+  (:func:`with_foot_shift_leaf`), ``s_max = (1 - 2 eps) min(L / 2, (L_sole - L) / 2)``: the foot
+  stays inside the sole and keeps the ankle (the foot centre) inside it for every theta. A
+  forward shift gives the ankle set a long toe and a short heel: the ankle takes more of a
+  forward DCM error and hands a backward one to the stepping law sooner.
 
 :func:`freeze` holds chosen leaves of a walking objective at their values.
 """
@@ -67,11 +72,39 @@ def to_params(theta, robot) -> dict:
     u = lambda x: _EPS + (1.0 - 2.0 * _EPS) * _sig(x)
     c = robot.defaults["controller"]
     scale = jnp.exp(theta["k_rot"])
-    return {"foot_length": sole_l * u(theta["foot_l"]), "foot_width": sole_w * u(theta["foot_w"]),
+    length = sole_l * u(theta["foot_l"])
+    shift = {"foot_shift": foot_shift_max(length, sole_l) * jnp.tanh(theta["foot_x"])} if "foot_x" in theta else {}
+    return {"foot_length": length, "foot_width": sole_w * u(theta["foot_w"]),
             "k_xi": K_MIN + (K_MAX - K_MIN) * _sig(theta["k_xi"]), "vel_mix": _sig(theta["vel_mix"]),
             "k_rot": c["k_rot"] * scale, "d_rot": c["d_rot"] * scale,
             "sw_frac": SW_MIN + (SW_MAX - SW_MIN) * _sig(theta["sw_frac"]),
-            **{k: _sig(theta[k]) for k in SHARE_LEAVES if k in theta}}
+            **{k: _sig(theta[k]) for k in SHARE_LEAVES if k in theta}, **shift}
+
+
+def foot_shift_max(length, sole_length):
+    """The largest forward or backward shift [m] of a virtual foot ``length`` [m] long on a sole
+    ``sole_length`` [m] long centred on the ankle: inside the sole and the ankle inside the foot."""
+    return (1.0 - 2.0 * _EPS) * jnp.minimum(0.5 * length, 0.5 * (sole_length - length))
+
+
+def check_foot_shift_start(start) -> None:
+    """ValueError naming ``tune_foot_shift`` unless ``start`` is a finite distance [m]."""
+    if not math.isfinite(start):
+        raise ValueError(f"tune_foot_shift: the start of the virtual foot's shift must be a finite distance in m, got {start}")
+
+
+def with_foot_shift_leaf(theta: dict, robot, shift0: float) -> dict:
+    """``theta`` with the virtual foot's forward shift as a tuned leaf ``foot_x``, started at
+    ``shift0`` [m] (:func:`foot_shift_max` of the start's foot length bounds it; ValueError
+    naming ``tune_foot_shift`` outside)."""
+    check_foot_shift_start(shift0)
+    sole_l = robot.defaults["sole"][0]
+    length = float(to_params(theta, robot)["foot_length"])
+    s_max = float(foot_shift_max(length, sole_l))
+    if not abs(shift0) < s_max:
+        raise ValueError(f"tune_foot_shift: a {100 * length:.2f} cm virtual foot on {robot.name}'s {100 * sole_l:.1f} cm "
+                         f"sole shifts by less than {100 * s_max:.2f} cm either way, got {100 * shift0:.2f} cm")
+    return {**theta, "foot_x": math.atanh(shift0 / s_max)}
 
 
 def check_share_start(name: str, start) -> None:
@@ -126,14 +159,27 @@ def export_params(theta, robot) -> dict:
     return {k: float(v) for k, v in to_params(theta, robot).items()}
 
 
+def virtual_foot(p: dict):
+    """The virtual foot of constrained parameters ``p`` (traced or not): a FootShape rectangle
+    ``foot_length`` x ``foot_width`` [m], its centre moved forward along the foot's x by
+    ``foot_shift`` [m] where ``p`` carries it (heel ``L/2 - shift``, toe ``L/2 + shift``; 0 is the
+    paper's foot, centred on the ankle), so that the ankle set of eqs. (15)/(20) can take a
+    forward DCM error further than a backward one."""
+    from .gait import FootShape
+
+    foot = FootShape.rectangle(p["foot_length"], p["foot_width"])
+    if "foot_shift" not in p:
+        return foot
+    shift = jnp.asarray(p["foot_shift"], foot.vertices.dtype)
+    return FootShape(foot.vertices + jnp.stack([shift, jnp.zeros_like(shift)]))
+
+
 def apply_params(base, p: dict):
     """A TscParams with the constrained parameters ``p`` (traced or not) applied (and the
     walk's ``replan`` where ``p`` carries it). A new
     ``vel_mix`` is also the stepping law's where ``base`` leaves ``step_vel_mix`` unset (None);
     a robot file's own ``step_vel_mix`` (the G1's 0) stays."""
-    from .gait import FootShape
-
-    gen = base.gen._replace(foot=FootShape.rectangle(p["foot_length"], p["foot_width"]), k_xi=p["k_xi"] * jnp.ones(3))
+    gen = base.gen._replace(foot=virtual_foot(p), k_xi=p["k_xi"] * jnp.ones(3))
     if "replan" in p:  # tuned on a re-planning walk (``WalkTuneConfig.replan``)
         gen = gen._replace(replan=p["replan"])
     fields = {k: p[k] for k in ("vel_mix", "step_vel_mix", "k_rot", "d_rot", "sw_frac") if k in p}
@@ -143,7 +189,8 @@ def apply_params(base, p: dict):
 def load_params_for(path, robot, field: str = "params") -> dict:
     """The ``params`` of a tuning result (``experiments.tune``, either backend) checked
     against ``robot``: ValueError naming ``field`` where the file lacks them or the virtual
-    foot (full length x width [m]) does not fit strictly inside the robot's sole. ``path``
+    foot (full length x width [m], moved forward by ``foot_shift`` where set) does not fit strictly
+    inside the robot's sole or leaves the foot centre outside it. ``path``
     may also be what a sweep's results record of its ``--params`` (``{"file", "values"}``):
     then the recorded values are the ones checked and returned."""
     try:
@@ -152,12 +199,18 @@ def load_params_for(path, robot, field: str = "params") -> dict:
         else:
             p = json.load(open(path))["params"]
         length, width = float(p["foot_length"]), float(p["foot_width"])
+        shift = float(p.get("foot_shift", 0.0))
     except (OSError, ValueError, KeyError, TypeError) as e:
         raise ValueError(f"{field}: {path} is not a tuning result with params.foot_length/foot_width ({e})") from None
     sole = robot.defaults["sole"]
-    if not (length < sole[0] and width < sole[1]):
-        raise ValueError(f"{field}: the tuned virtual foot {length:.3f} x {width:.3f} m does not fit inside "
-                         f"{robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m ({path})")
+    if not math.isfinite(shift):
+        raise ValueError(f"{field}: foot_shift must be a finite distance in m, got {shift} ({path})")
+    if not (length + 2 * abs(shift) < sole[0] and width < sole[1]):
+        raise ValueError(f"{field}: the tuned virtual foot {length:.3f} x {width:.3f} m (shifted {shift:+.3f} m) "
+                         f"does not fit inside {robot.name}'s sole {sole[0]:.3f} x {sole[1]:.3f} m ({path})")
+    if not abs(shift) < 0.5 * length:
+        raise ValueError(f"{field}: foot_shift {shift:+.3f} m moves the virtual foot off the foot centre "
+                         f"(|shift| must be < half its length, {0.5 * length:.3f} m; {path})")
     return p
 
 

@@ -96,6 +96,7 @@ def lip_params_from_args(a):
 
     import dcmjax as d
     from dcmjax.sim import LipParams
+    from dcmjax.walk_params import virtual_foot
 
     limits = d.StepLimits(*a.step_limits)
     gen = d.GeneratorParams(
@@ -106,8 +107,7 @@ def lip_params_from_args(a):
     )
     if a.params:  # read by resolve (experiments.robot_args.params_record)
         tuned = a.params["values"]
-        gen = gen._replace(foot=d.FootShape.rectangle(tuned["foot_length"], tuned["foot_width"]),
-                           k_xi=np.full(3, float(tuned["k_xi"])))
+        gen = gen._replace(foot=virtual_foot(tuned), k_xi=np.full(3, float(tuned["k_xi"])))
         if "replan" in tuned:  # tuned on a re-planning walk
             gen = gen._replace(replan=float(tuned["replan"]))
     gen = gen._replace(timing_limits=timing_limits_from_args(a))

@@ -101,6 +101,11 @@ def parse(argv=None):
                     help="mjx-walk: tune the stepping law's velocity mix (TscParams.step_vel_mix, sigmoid in (0, 1)) "
                          "as one more leaf apart from vel_mix (then the tracking law's alone), started at START in "
                          "(0, 1); the validation's 'before' is the robot's own walk")
+    ap.add_argument("--tune-foot-shift", type=float, default=None, metavar="START",
+                    help="mjx-walk: tune the virtual foot's forward shift along the foot (foot_shift [m], heel L/2 - "
+                         "shift, toe L/2 + shift; tanh-bounded so that the foot stays inside the sole around the "
+                         "ankle) as one more leaf foot_x, started at START m; the validation's 'before' is the "
+                         "robot's centred foot")
     ap.add_argument("--aux-setting", type=float, nargs=3, action="append", default=None,
                     metavar=("T_SS", "T_DS", "PUSH_TIME"),
                     help="mjx-walk: one more walk in the objective beside the Fig. 5 setting (its gait, and the push "
@@ -115,7 +120,7 @@ def parse(argv=None):
     ap.add_argument("--freeze", nargs="+", default=None, metavar="LEAF",
                     help="mjx-walk: hold these leaves at their start values (of --init-params or the robot's "
                          "defaults) and tune the others; leaves: foot_l foot_w k_xi vel_mix k_rot sw_frac, replan "
-                         "with --tune-replan, step_vel_mix with --tune-step-vel-mix")
+                         "with --tune-replan, step_vel_mix with --tune-step-vel-mix, foot_x with --tune-foot-shift")
     ap.add_argument("--sigma", type=float, default=0.15, help="--gradient smoothed: smoothing scale in theta units")
     ap.add_argument("--samples", type=int, default=6, help="--gradient smoothed: antithetic pairs per step")
     ap.add_argument("--no-progress", action="store_true")

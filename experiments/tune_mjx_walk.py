@@ -240,10 +240,12 @@ def main_mjx_walk(a):
         shares = {name: getattr(a, field) for name, (field, _) in TW.SHARE_LEAVES.items() if getattr(a, field) is not None}
         for name, start in shares.items():  # before the robot loads
             TW.check_share_start(name, start)
+        if a.tune_foot_shift is not None:
+            TW.check_foot_shift_start(a.tune_foot_shift)
         if a.tune_replan is not None and a.replan is not None:
             raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
         if a.freeze:
-            TW.check_freeze(a.freeze, TW.NAMES + tuple(shares))
+            TW.check_freeze(a.freeze, TW.NAMES + tuple(shares) + (("foot_x",) if a.tune_foot_shift is not None else ()))
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -280,6 +282,11 @@ def main_mjx_walk(a):
                 raise ValueError(f"init_params: {e}") from None
         for name, start in shares.items():
             theta0 = TW.with_share_leaf(theta0, name, start)
+        if a.tune_foot_shift is not None:
+            theta0 = TW.with_foot_shift_leaf(theta0, robot, a.tune_foot_shift)
+        elif a.init_params and "foot_shift" in init:
+            raise ValueError(f"init_params: {a.init_params} carries a foot_shift; pass --tune-foot-shift "
+                             f"{init['foot_shift']:.6g} to go on tuning it (without, it would be dropped)")
         if a.tune_step_vel_mix is None and a.init_params and "step_vel_mix" in init:
             raise ValueError(f"init_params: {a.init_params} carries a tuned step_vel_mix; pass --tune-step-vel-mix "
                              f"{init['step_vel_mix']:.6g} to go on tuning it (without, it would be dropped)")
@@ -326,6 +333,7 @@ def main_mjx_walk(a):
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
               **{f"{TW.SHARE_LEAVES[name][0]}_start": start for name, start in shares.items()},
+              **({"tune_foot_shift_start": a.tune_foot_shift} if a.tune_foot_shift is not None else {}),
               **({"deterministic": True} if a.deterministic else {}),
               **({"freeze": list(a.freeze)} if a.freeze else {}),
               **({"backtracks": a.backtracks} if a.backtracks is not None else {}),
@@ -345,6 +353,7 @@ def main_mjx_walk(a):
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
                                                          *(f"{field}_start" for field, _ in TW.SHARE_LEAVES.values()),
+                                                         "tune_foot_shift_start",
                                                          "aux_settings", "deterministic", "freeze", "backtracks")
                               if k in config}))
     resume = None

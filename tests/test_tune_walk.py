@@ -78,6 +78,36 @@ def test_tuned_params_are_checked_against_the_robots_sole(tmp_path):
         TW.load_params_for(str(bad), toro)
 
 
+def test_a_shifted_virtual_foot_moves_the_rectangle_and_stays_inside_the_sole(tmp_path):
+    """``foot_shift`` moves the virtual foot forward along the foot's x (heel L/2 - s, toe
+    L/2 + s), in the tuner's and the sweeps' parameters alike; a shift that takes it past the
+    sole or off the foot centre is refused naming the field, before anything runs."""
+    from dcmjax.sim.mjx_walk_tsc import default_params
+    from dcmjax.walk_params import virtual_foot
+
+    toro = load_robot("toro")
+    p = {"foot_length": 0.13, "foot_width": 0.08, "k_xi": 4.0, "foot_shift": 0.015}
+    v = np.asarray(virtual_foot(p).vertices)
+    assert np.allclose([v[:, 0].min(), v[:, 0].max()], [-0.05, 0.08]) and np.allclose(np.abs(v[:, 1]), 0.04)
+    assert np.allclose(np.asarray(virtual_foot({**p, "foot_shift": 0.0}).vertices), np.asarray(
+        virtual_foot({k: p[k] for k in ("foot_length", "foot_width")}).vertices))
+    # differentiable in the shift: every vertex moves with it one for one
+    dv = jax.jacfwd(lambda s: virtual_foot({**p, "foot_shift": s}).vertices)(0.015)
+    assert np.allclose(np.asarray(dv)[:, 0], 1.0) and np.allclose(np.asarray(dv)[:, 1], 0.0)
+    applied = TW.apply_params(default_params(toro), p)
+    assert np.allclose(np.asarray(applied.gen.foot.vertices), v)
+    ok = tmp_path / "ok.json"
+    ok.write_text(json.dumps({"params": p}))
+    assert TW.load_params_for(str(ok), toro)["foot_shift"] == 0.015
+    for shift, msg in ((0.04, "does not fit inside toro's sole"), (-0.03, "moves the virtual foot off the foot centre"),
+                       (float("nan"), "foot_shift")):
+        bad = tmp_path / "bad.json"
+        bad.write_text(json.dumps({"params": {**p, "foot_length": 0.13 if shift != -0.03 else 0.05,
+                                              "foot_shift": shift}}))
+        with pytest.raises(ValueError, match=f"params: .*{msg}"):
+            TW.load_params_for(str(bad), toro)
+
+
 def test_lip_tuner_takes_the_robots_setting_and_needs_its_boundary():
     """The LIP tuner on another robot: its sole bounds the virtual foot, its LIP sweep is the
     boundary (required, the error names it), the small pushes scale with that boundary."""
@@ -271,15 +301,19 @@ def test_tune_replan_is_checked_before_the_tuner_builds(tmp_path):
         tune.main(["--backend", "mjx-walk", "--tune-replan", "0.5", "--replan", "1", "--out", str(tmp_path)])
 
 
-@pytest.mark.parametrize("leaf", ["replan", "step_vel_mix"])
+@pytest.mark.parametrize("leaf", ["replan", "step_vel_mix", "foot_x"])
 def test_jvp_along_the_optional_leaves_matches_central_differences(small_objective, leaf):
     """The re-planning share moves the later footsteps, which the DCM reference of the
     current step already sees (eq. (4)'s backward recursion); the stepping law's velocity
-    mix changes the DCM that eq. (22) judges, so the footstep it moves: real derivatives,
-    checked like the others."""
+    mix changes the DCM that eq. (22) judges, so the footstep it moves; the virtual foot's
+    shift moves the ankle set of eq. (15), so the step the 30 N s push makes: real
+    derivatives, checked like the others."""
     obj = small_objective
-    add = {"replan": TW.with_replan_leaf, "step_vel_mix": TW.with_step_vel_mix_leaf}[leaf]
-    theta = add(TW.from_params(obj.robot), 0.5)
+    if leaf == "foot_x":
+        theta = TW.with_foot_shift_leaf(TW.from_params(obj.robot), obj.robot, 0.01)
+    else:
+        add = {"replan": TW.with_replan_leaf, "step_vel_mix": TW.with_step_vel_mix_leaf}[leaf]
+        theta = add(TW.from_params(obj.robot), 0.5)
     chk = TW.directional_check(obj, theta, {leaf: 1.0}, h=1e-4)
     print(chk)
     assert math.isfinite(chk["jvp"]) and abs(chk["jvp"]) > 1e-6, chk
@@ -296,6 +330,35 @@ def test_the_step_vel_mix_leaf_stays_a_share_and_inverts(theta):
     back = TW.export_params(TW.with_step_vel_mix_leaf(TW.from_params(r), 0.58), r)
     assert back["step_vel_mix"] == pytest.approx(0.58, rel=1e-12)
     assert "step_vel_mix" not in TW.export_params(TW.from_params(r), r)  # no leaf: the robot's own
+
+
+@given(theta=st.lists(st.floats(-60.0, 60.0), min_size=7, max_size=7))
+def test_the_foot_shift_leaf_keeps_the_foot_inside_the_sole_and_inverts(theta):
+    r = load_robot("toro")
+    p = TW.export_params(dict(zip(TW.NAMES + ("foot_x",), theta)), r)
+    sole_l = r.defaults["sole"][0]
+    assert math.isfinite(p["foot_shift"]) and abs(p["foot_shift"]) < 0.5 * p["foot_length"]  # the ankle inside
+    assert p["foot_length"] + 2 * abs(p["foot_shift"]) < sole_l  # the whole foot inside the sole
+    th = TW.with_foot_shift_leaf(TW.from_params(r, foot_length=0.13), r, 0.01525)
+    back = TW.export_params(th, r)
+    assert back["foot_shift"] == pytest.approx(0.01525, rel=1e-9) and back["foot_length"] == pytest.approx(0.13)
+    assert "foot_shift" not in TW.export_params(TW.from_params(r), r)  # no leaf: the centred foot
+
+
+def test_tune_foot_shift_is_checked_before_the_tuner_builds(tmp_path):
+    from experiments import tune
+
+    with pytest.raises(SystemExit, match="tune_foot_shift: .*finite"):
+        tune.main(["--backend", "mjx-walk", "--tune-foot-shift", "nan", "--out", str(tmp_path)])
+    r = load_robot("toro")
+    with pytest.raises(ValueError, match="tune_foot_shift: a 10.00 cm virtual foot .* less than 4.50 cm"):
+        TW.with_foot_shift_leaf(TW.from_params(r), r, 0.06)
+    with pytest.raises(SystemExit, match=r"freeze: \['foot_x'\] are not tuned leaves"):
+        tune.main(["--backend", "mjx-walk", "--freeze", "foot_x", "--out", str(tmp_path)])
+    init = tmp_path / "init.json"
+    init.write_text(json.dumps({"params": {**TW.export_params(TW.from_params(r), r), "foot_shift": 0.01}}))
+    with pytest.raises(SystemExit, match="init_params: .*foot_shift; pass --tune-foot-shift 0.01"):
+        tune.main(["--backend", "mjx-walk", "--init-params", str(init), "--out", str(tmp_path)])
 
 
 def test_step_vel_mix_reaches_the_stepping_law_alone():
