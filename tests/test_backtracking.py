@@ -142,14 +142,16 @@ def test_backtracking_cli_on_real_rollouts_records_what_it_took_back(tmp_path):
     """The CLI end to end on toro's small setting (one push, 0.3 s, 2 steps, float32): the
     result records the backtracking, every log entry its acceptance, and the chosen params;
     the optional stepping-mix leaf (``--tune-step-vel-mix``) rides along into the log, the
-    params and the config, and loads back as the stepping law's mix alone."""
+    params and the config, and loads back as the stepping law's mix alone; so does the virtual
+    foot's shift (``--tune-foot-shift``), loaded back as the shifted rectangle."""
     from dcmjax.sim import mjx_walk_tsc as W
     from dcmjax.tune_walk import apply_params, load_params_for
     from experiments import tune
 
     doc = tune.main(["--backend", "mjx-walk", "--robot", "toro", "--small", "--gradient", "smoothed", "--samples", "1",
                      "--ladder", "0.9", "1.1", "--max-drop", "1.5", "--backtracks", "1", "--validate-directions", "0",
-                     "--tune-step-vel-mix", "0.55", "--float32", "--no-progress", "--out", str(tmp_path)])
+                     "--tune-step-vel-mix", "0.55", "--tune-foot-shift", "0.005", "--float32", "--no-progress",
+                     "--out", str(tmp_path)])
     saved = json.load(open(tmp_path / "result.json"))
     bt = saved["config"]["backtracking"]
     assert saved["config"]["backtracks"] == 1 and set(bt) == {"stopped_early", "taken_back"}
@@ -163,3 +165,9 @@ def test_backtracking_cli_on_real_rollouts_records_what_it_took_back(tmp_path):
     loaded = apply_params(W.default_params(robot), load_params_for(str(tmp_path / "result.json"), robot))
     assert float(loaded.step_vel_mix) == pytest.approx(saved["params"]["step_vel_mix"])
     assert float(loaded.vel_mix) == pytest.approx(saved["params"]["vel_mix"])
+    assert saved["config"]["tune_foot_shift_start"] == 0.005 and saved["log"][0]["foot_shift"] == pytest.approx(0.005)
+    p = saved["params"]
+    assert abs(p["foot_shift"]) < 0.5 * p["foot_length"] and "foot_x" in saved["log"][-1]["theta"]
+    x = np.asarray(loaded.gen.foot.vertices)[:, 0]
+    assert x.max() == pytest.approx(0.5 * p["foot_length"] + p["foot_shift"], abs=1e-6)
+    assert x.min() == pytest.approx(-0.5 * p["foot_length"] + p["foot_shift"], abs=1e-6)
