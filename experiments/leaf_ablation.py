@@ -45,7 +45,8 @@ def untuned_params(robot, tuned: dict) -> dict:
     """The robot's untuned walk as the keys ``tuned`` carries: its defaults, ``replan`` 0 (the
     paper's walk) where the run tuned one, and where it tuned the stepping law's velocity mix
     apart, the untuned one (the robot file's ``step_vel_mix``, else the untuned ``vel_mix``,
-    which is what the stepping law judges by default)."""
+    which is what the stepping law judges by default); a tuned virtual-foot shift goes back to
+    0 (the centred foot)."""
     from dcmjax.walk_params import export_params, from_params
 
     untuned = export_params(from_params(robot), robot)
@@ -54,6 +55,8 @@ def untuned_params(robot, tuned: dict) -> dict:
     if "step_vel_mix" in tuned:
         own = robot.defaults["controller"].get("step_vel_mix")
         untuned["step_vel_mix"] = float(untuned["vel_mix"] if own is None else own)
+    if "foot_shift" in tuned:
+        untuned["foot_shift"] = 0.0
     return untuned
 
 

@@ -47,6 +47,10 @@ def test_the_untuned_walk_has_every_optional_leaf_of_the_run():
     assert u["replan"] == 0.0 and u["step_vel_mix"] == u["vel_mix"] == 0.5
     v = ablation_variants({**u, "replan": 0.8, "step_vel_mix": 0.6, "k_xi": 4.0}, u)
     assert v["untuned"]["step_vel_mix"] == 0.5 and v["tuned, step_vel_mix untuned"]["step_vel_mix"] == 0.5
+    shifted = untuned_params(toro, {"k_xi": 4.0, "foot_shift": 0.015})
+    assert shifted["foot_shift"] == 0.0 and "foot_shift" not in plain  # the untuned foot is centred
+    v = ablation_variants({**shifted, "foot_shift": 0.015}, shifted)
+    assert v["untuned"]["foot_shift"] == 0.0 and v["untuned, foot_shift tuned"]["foot_shift"] == 0.015
 
 
 @given(st.lists(st.booleans(), min_size=1, max_size=30))
