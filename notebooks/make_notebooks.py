@@ -470,7 +470,7 @@ the DCM estimate, the trunk orientation stiffness and the swing timing through *
 Fig. 5 setting) with forward-mode gradients (`jax.jacfwd`), as `python -m experiments.tune --backend mjx-walk`
 does. With `SMALL`: one push on a 0.3 s horizon, 2 steps in float64 (a few minutes on a CPU, mostly compiling
 the rollout's jvp); below it, toro's chosen committed run (`docs/tune_mjx_walk/toro/result.json`, a link to
-the run closest to the aims, tuned on a GPU in float32 on three walks; `docs/tune_mjx_walk/INDEX.md` lists every
+the run closest to the aims, tuned in float32 on three walks; `docs/tune_mjx_walk/INDEX.md` lists every
 run), validated by the 24-direction MJX sweep.""",
     """import json
 
