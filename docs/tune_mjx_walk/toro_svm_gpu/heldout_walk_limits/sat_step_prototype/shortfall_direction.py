@@ -12,10 +12,11 @@ d0, feet, p0 = W.walk_setup(h, 10, 0.15, 0.7, 0.2, k_xi=3.0)
 pt = apply_params(p0, b["params"]["values"])
 gait = p0.gen.gait; dt = float(h.mj.opt.timestep)
 t_push = gait.single_support_start(3) + 0.25; n = int(round((t_push + 3.0) / dt))
+run = jax.jit(lambda q: W.rollout(h, q, jnp.asarray(feet, jnp.float32), n, d0, record=True))  # traced once for all four
 for name, p in (("untuned", p0), ("toro_svm_gpu", pt)):
     for deg, J in ((135, 36.0), (150, 32.0)):
         push = Push(jnp.deg2rad(deg), J, t_push, 0.1)
-        res, tr = jax.jit(lambda q: W.rollout(h, q, jnp.asarray(feet, jnp.float32), n, d0, record=True))(p._replace(push=push))
+        res, tr = run(p._replace(push=push))
         t = np.asarray(tr.t); k0 = int(t_push / dt)
         tf = float(res.t_fall); k1 = min(len(t), int((tf if np.isfinite(tf) else t_push + 0.8) / dt))
         s = np.asarray(tr.vrp_cmd)[k0:k1, :2] - np.asarray(tr.cop)[k0:k1]
