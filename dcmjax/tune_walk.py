@@ -60,7 +60,7 @@ from .ladder import (check_ladder, check_max_drop, check_w_worst, floor_kept, fl
                      guarded_rank, ladder_area)
 from .sim.common import Push
 from .sweep import SweepConfig
-from .walk_params import (K_MAX, K_MIN, NAMES, SHARE_LEAVES, SW_MAX, SW_MIN, apply_params,  # noqa: F401
+from .walk_params import (K_MAX, K_MIN, NAMES, OPTIONAL_LEAVES, SHARE_LEAVES, SW_MAX, SW_MIN, apply_params,  # noqa: F401
                           check_freeze, check_share_start, export_params, freeze, from_params, load_params_for,
                           to_params, with_foot_shift_leaf, check_foot_shift_start, with_replan_leaf, with_share_leaf,
                           with_step_vel_mix_leaf)

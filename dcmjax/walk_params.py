@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import json
 import math
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -50,10 +51,26 @@ K_MIN, K_MAX = 0.5, 20.0
 SW_MIN, SW_MAX = 0.6, 1.0
 _EPS = 1e-6
 NAMES = ("foot_l", "foot_w", "k_xi", "vel_mix", "k_rot", "sw_frac")
-# optional leaves, each a share in (0, 1) through a sigmoid: name -> (the CLI's option field
-# ``experiments.tune --tune-...``, what it is)
+# the optional leaves that are shares in (0, 1) through a sigmoid: name -> (the CLI's option
+# field ``experiments.tune --tune-...``, what it is)
 SHARE_LEAVES = {"replan": ("tune_replan", "re-planning share"),
                 "step_vel_mix": ("tune_step_vel_mix", "stepping law's velocity mix")}
+
+
+class OptionalLeaf(NamedTuple):
+    """One optional leaf of theta (:data:`OPTIONAL_LEAVES`): what the tuner's CLI needs to
+    add it. ``field``: the option (``experiments.tune --tune-...``) that starts it, the name
+    its errors carry; ``param``: the constrained parameter it sets (a key of
+    :func:`to_params`); ``check``: ``start -> None`` (ValueError naming ``field``), before
+    the robot loads; ``add``: ``(theta, robot, start) -> theta`` with the leaf;
+    ``must_tune``: whether a start file (``--init-params``) carrying ``param`` needs the
+    option (else the tuner would drop the value without a word)."""
+
+    field: str
+    param: str
+    check: Callable
+    add: Callable
+    must_tune: bool
 
 
 def _sig(x):
@@ -133,6 +150,19 @@ def with_step_vel_mix_leaf(theta: dict, start: float) -> dict:
     ``TscParams.step_vel_mix`` (the DCM that the push-recovery law judges: 1 from the root
     velocity, 0 from the CoM velocity); ``vel_mix`` then sets the tracking law's alone."""
     return with_share_leaf(theta, "step_vel_mix", start)
+
+
+def _share(name: str, must_tune: bool) -> OptionalLeaf:
+    return OptionalLeaf(SHARE_LEAVES[name][0], name, lambda start: check_share_start(name, start),
+                        lambda theta, robot, start: with_share_leaf(theta, name, start), must_tune)
+
+
+# every optional leaf: theta's name -> how the tuner adds it. The walk's re-planning share can
+# also be fixed (``--replan``), so a start file's ``replan`` is not required to be tuned.
+OPTIONAL_LEAVES = {"replan": _share("replan", must_tune=False),
+                   "step_vel_mix": _share("step_vel_mix", must_tune=True),
+                   "foot_x": OptionalLeaf("tune_foot_shift", "foot_shift", check_foot_shift_start,
+                                          with_foot_shift_leaf, must_tune=True)}
 
 
 def from_params(robot, foot_length=None, foot_width=None, k_xi=None, vel_mix=0.5, k_rot=None, sw_frac=0.85,

@@ -236,16 +236,15 @@ def main_mjx_walk(a):
             TW.jitter_offsets(*a.validate_ensemble, "validate_ensemble")
         if a.push_jitter is not None:
             TW.jitter_offsets(*a.push_jitter)
-        # the optional leaves asked for (--tune-replan, --tune-step-vel-mix): name -> start
-        shares = {name: getattr(a, field) for name, (field, _) in TW.SHARE_LEAVES.items() if getattr(a, field) is not None}
-        for name, start in shares.items():  # before the robot loads
-            TW.check_share_start(name, start)
-        if a.tune_foot_shift is not None:
-            TW.check_foot_shift_start(a.tune_foot_shift)
+        # the optional leaves asked for (--tune-replan, --tune-step-vel-mix, --tune-foot-shift): name -> start
+        optional = {name: getattr(a, leaf.field) for name, leaf in TW.OPTIONAL_LEAVES.items()
+                    if getattr(a, leaf.field) is not None}
+        for name, start in optional.items():  # before the robot loads
+            TW.OPTIONAL_LEAVES[name].check(start)
         if a.tune_replan is not None and a.replan is not None:
             raise ValueError("tune_replan: tunes the re-planning share; --replan fixes it (pass one of them)")
         if a.freeze:
-            TW.check_freeze(a.freeze, TW.NAMES + tuple(shares) + (("foot_x",) if a.tune_foot_shift is not None else ()))
+            TW.check_freeze(a.freeze, TW.NAMES + tuple(optional))
         robot = load(a)
         cfg = TW.SMALL_CONFIG if a.small else TW.WalkTuneConfig()
         if a.directions is not None:
@@ -280,16 +279,13 @@ def main_mjx_walk(a):
                 theta0 = TW.from_params(robot, **init)
             except ValueError as e:
                 raise ValueError(f"init_params: {e}") from None
-        for name, start in shares.items():
-            theta0 = TW.with_share_leaf(theta0, name, start)
-        if a.tune_foot_shift is not None:
-            theta0 = TW.with_foot_shift_leaf(theta0, robot, a.tune_foot_shift)
-        elif a.init_params and "foot_shift" in init:
-            raise ValueError(f"init_params: {a.init_params} carries a foot_shift; pass --tune-foot-shift "
-                             f"{init['foot_shift']:.6g} to go on tuning it (without, it would be dropped)")
-        if a.tune_step_vel_mix is None and a.init_params and "step_vel_mix" in init:
-            raise ValueError(f"init_params: {a.init_params} carries a tuned step_vel_mix; pass --tune-step-vel-mix "
-                             f"{init['step_vel_mix']:.6g} to go on tuning it (without, it would be dropped)")
+        for name, start in optional.items():
+            theta0 = TW.OPTIONAL_LEAVES[name].add(theta0, robot, start)
+        for name, leaf in TW.OPTIONAL_LEAVES.items():
+            if leaf.must_tune and name not in optional and a.init_params and leaf.param in init:
+                option = "--" + leaf.field.replace("_", "-")
+                raise ValueError(f"init_params: {a.init_params} carries a tuned {leaf.param}; pass {option} "
+                                 f"{init[leaf.param]:.6g} to go on tuning it (without, it would be dropped)")
         if a.validate_ensemble is not None:  # checked now, not after the tuning
             k, dt = a.validate_ensemble
             # the validation sweeps run the robot's own gait, pushed cfg.push_time into its single support
@@ -332,8 +328,7 @@ def main_mjx_walk(a):
     config = {"backend": "mjx-walk", "robot": robot.describe(), "steps": steps, "lr": a.lr, "dtype": str(obj.dtype),
               "objective": objective, "pushes": obj.pushes, "boundary_file": boundary_file,
               "gradient": gradient_label(a, len(theta0)), "init_params": a.init_params,
-              **{f"{TW.SHARE_LEAVES[name][0]}_start": start for name, start in shares.items()},
-              **({"tune_foot_shift_start": a.tune_foot_shift} if a.tune_foot_shift is not None else {}),
+              **{f"{TW.OPTIONAL_LEAVES[name].field}_start": start for name, start in optional.items()},
               **({"deterministic": True} if a.deterministic else {}),
               **({"freeze": list(a.freeze)} if a.freeze else {}),
               **({"backtracks": a.backtracks} if a.backtracks is not None else {}),
@@ -352,8 +347,7 @@ def main_mjx_walk(a):
     os.makedirs(a.out, exist_ok=True)
     ckpt_path = os.path.join(a.out, "checkpoint.json")
     key = json.loads(json.dumps({k: config[k] for k in ("robot", "lr", "dtype", "objective", "pushes", "gradient", "init_params",
-                                                         *(f"{field}_start" for field, _ in TW.SHARE_LEAVES.values()),
-                                                         "tune_foot_shift_start",
+                                                         *(f"{leaf.field}_start" for leaf in TW.OPTIONAL_LEAVES.values()),
                                                          "aux_settings", "deterministic", "freeze", "backtracks")
                               if k in config}))
     resume = None

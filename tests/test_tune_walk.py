@@ -643,3 +643,22 @@ def test_finish_chooses_the_logged_step_tune_would_return(tmp_path):
     json.dump({"key": {"robot": "another"}, "log": ckpt}, open(tmp_path / "checkpoint.json", "w"))
     with pytest.raises(SystemExit, match="finish: .* another configuration"):
         tune.main(base)
+
+
+def test_every_optional_leaf_has_its_option_and_sets_its_parameter():
+    """The registry the tuner's CLI reads: each optional leaf's field is an option of
+    ``experiments.tune``, its start check names that field, and adding the leaf makes
+    ``to_params`` return its parameter at the start value."""
+    from experiments import tune
+
+    r = load_robot("toro")
+    args = tune.parse([])
+    starts = {"replan": 0.3, "step_vel_mix": 0.58, "foot_x": 0.01}
+    assert set(TW.OPTIONAL_LEAVES) == set(starts)
+    for name, leaf in TW.OPTIONAL_LEAVES.items():
+        assert hasattr(args, leaf.field) and getattr(args, leaf.field) is None, leaf.field
+        with pytest.raises(ValueError, match=leaf.field):
+            leaf.check(float("nan"))
+        theta = leaf.add(TW.from_params(r), r, starts[name])
+        assert set(theta) == set(TW.NAMES) | {name}
+        assert TW.export_params(theta, r)[leaf.param] == pytest.approx(starts[name], rel=1e-9)
