@@ -193,17 +193,35 @@ class ExportedJit:
         self.hits = self.misses = 0
 
     def __call__(self, *args):
+        program = self._program(args)
+        if program is None:
+            return self.plain(*args)
+        (call, out_tree), leaves = program
+        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+
+    def _program(self, args):
+        """``((jitted exported call, out_tree), leaves)`` for ``args``, or None where no
+        program is kept on disk (a plain jit)."""
         directory = export_dir()
         if self.key is None or directory is None or not serialization_available():
-            return self.plain(*args)
+            return None
         leaves, in_tree = jax.tree_util.tree_flatten(args)
         # the shardings follow from the tree (one per positional argument): not in the in-memory key
         sig = (in_tree, tuple((np.shape(x), str(getattr(x, "dtype", None) or np.asarray(x).dtype)) for x in leaves))
         with self._lock:
             if sig not in self._programs:
                 self._programs[sig] = self._load_or_export(directory, args, leaves, in_tree, sig)
-        call, out_tree = self._programs[sig]
-        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+        return self._programs[sig], leaves
+
+    def lower(self, *args) -> "LoweredProgram":
+        """The program for ``args``' shapes, traced (or read from disk) and lowered here, not
+        compiled: its ``compile()``, which may run in another thread (XLA compiles programs
+        side by side, :mod:`dcmjax.sim.staged`), returns a function of the same arguments."""
+        program = self._program(args)
+        if program is None:
+            return LoweredProgram(self.plain.lower(*args), None)
+        (call, out_tree), leaves = program
+        return LoweredProgram(call.lower(*leaves), out_tree)
 
     def _leaf_shardings(self, args):
         if isinstance(self.in_shardings, jax.sharding.Sharding):
@@ -242,6 +260,21 @@ class ExportedJit:
             self.misses += 1
         call = jax.jit(exp.call, in_shardings=tuple(leaf_shardings), out_shardings=self.out_shardings)
         return call, out_tree
+
+
+class LoweredProgram:
+    """What :meth:`ExportedJit.lower` returns: ``compile()`` -> a function of the lowered
+    arguments (the same pytrees) returning the outputs' pytree."""
+
+    def __init__(self, lowered, out_tree):
+        self.lowered, self.out_tree = lowered, out_tree
+
+    def compile(self):
+        compiled = self.lowered.compile()
+        if self.out_tree is None:  # a plain jit's lowering keeps its own trees
+            return compiled
+        out_tree = self.out_tree
+        return lambda *args: jax.tree_util.tree_unflatten(out_tree, compiled(*jax.tree_util.tree_leaves(args)))
 
 
 def cached_jit(fn, key: str | None, name: str, device=None) -> ExportedJit:

@@ -58,6 +58,10 @@ def build_parser(doc=__doc__):
                     help="XLA's deterministic GPU ops (--xla_gpu_deterministic_ops): the same cells in every run "
                          "of the same program on the same card; the MJX rollouts run at about half the rate "
                          "(measured on an H200: 64 vs 115 rollouts/s)")
+    ap.add_argument("--rollout-plan", choices=["scan", "staged"], default=None,
+                    help="walking MJX rollouts as one scan program, or cut into stages compiled side by side "
+                         "(dcmjax.sim.staged; the GPU default: a cold sweep compiles in a fraction of the time); "
+                         "the same cells up to float32 boundary cells")
     ap.add_argument("--pad-batches", action="store_true",
                     help="pad each batch up to one power of two (the GPU default) instead of cutting it into several")
     ap.add_argument("--settle", type=float, default=3.0, help="simulated time after the push start [s]")
@@ -237,7 +241,7 @@ def main(argv=None):
         progress = lambda total: tqdm(total=total, desc=f"{a.backend} sweep", unit="pass")
     extra = {k: v for k, v in vars(a).items()
              if k not in ("out", "no_progress", "chunk", "coarse_group", "pad_batches", "robot", "mjcf", "refine",
-                          "one_shape")}
+                          "one_shape", "rollout_plan")}
     extra = {k: list(v) if isinstance(v, tuple) else v for k, v in extra.items()}
     drop_unset_options(extra, a)
     dtype = record_precision(extra)

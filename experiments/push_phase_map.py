@@ -87,7 +87,8 @@ def main(argv=None):
         progress = lambda total: tqdm(total=total, desc=f"{a.backend} phase map", unit="pass")
     extra = {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(a).items()
              if k not in ("out", "no_progress", "chunk", "coarse_group", "pad_batches", "robot", "mjcf", "refine",
-                          "one_shape", "push_time", "push_times", "phases", "push_times_list")}
+                          "one_shape", "push_time", "push_times", "phases", "push_times_list",
+                          "rollout_plan")}
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     extra["push_times_s"] = times
     drop_unset_options(extra, a)

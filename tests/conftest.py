@@ -24,6 +24,15 @@ def walk():
     return gait, feet, d.plan_dcm(feet, gait)
 
 
+@pytest.fixture(scope="session")
+def walker():
+    """The walking MJX sweep backend of toro, scan plan (CPU, CI-affordable: batch 4): 1 s
+    start + the first two steps and 0.5 s after a push in the right stance of step 3."""
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
+
+    return MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="scan")
+
+
 def random_walk(rng: np.random.Generator, n_steps: int):
     """Random footsteps: varying step lengths, widths, turning, yaw; (n_steps+2, 3)."""
     rows = [(0.0, 0.1, 0.0), (0.0, -0.1, 0.0)]

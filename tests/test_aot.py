@@ -61,6 +61,25 @@ def test_a_second_instance_reads_back_the_program_and_computes_the_same(export_d
     _same(out1, jax.jit(first.fn)(*_args()))
 
 
+def test_lowered_programs_compile_in_threads_to_the_same_function(export_dir, monkeypatch):
+    """``lower(...).compile()`` (what the staged rollouts compile side by side) computes what a
+    call does, exported (a miss, then a hit) or plain (no cache), with the output tree."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    want = jax.jit(_make(2.0).fn)(*_args())
+    with ThreadPoolExecutor(2) as pool:
+        fns = list(pool.map(lambda j: j.lower(*_args()).compile(), [_make(2.0), _make(2.0, "u")]))
+    reread = _make(2.0)
+    fns.append(reread.lower(*_args()).compile())
+    assert reread.hits == 1
+    monkeypatch.setenv("DCMJAX_EXPORT_CACHE", "")
+    fns.append(_make(2.0).lower(*_args()).compile())
+    for fn in fns:
+        out = fn(*_args())
+        assert isinstance(out["pair"], Pair)
+        _same(out, want)
+
+
 def test_a_changed_closed_value_or_shape_makes_a_new_program_not_a_stale_one(export_dir):
     a = _make(2.0)
     a(*_args())

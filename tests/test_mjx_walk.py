@@ -6,14 +6,6 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 
-@pytest.fixture(scope="module")
-def walker():
-    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
-
-    # 1 s start + the first two steps and 0.5 s after a push in the right stance of step 3
-    return MjxWalkSweepBackend(settle=0.5, chunk=4)
-
-
 def test_short_walk_does_not_fall_and_huge_push_does(walker):
     r = walker.evaluate(np.array([1.0, 0.0, 1.0, 1.0]), np.deg2rad([0.0, 0.0, 180.0, 90.0]),
                         np.array([0.0, 0.0, 10.0, 300.0]))

@@ -39,11 +39,14 @@ class MjxWalkSweepBackend:
                  settle: float = 3.0, chunk: int = 1024, t_ss: float | None = None, t_ds: float | None = None,
                  k_xi: float | None = None, mesh=None, split_batches: bool | None = None, robot="toro",
                  step_length: float | None = None, params=None, one_shape: bool = False, push_times=None,
-                 timing_limits=None, **tsc):
+                 timing_limits=None, rollout_plan: str | None = None, **tsc):
         from .. import shard
         from ..aot import value_digest
         from ..robots import load_robot
         from . import mjx_walk_tsc as W
+        from . import staged
+
+        self.rollout_plan = staged.check_plan(rollout_plan)
 
         self.h = load_robot(robot)
         # tsc: TscParams overrides, e.g. xi_delay=0.01; params: a whole TscParams (tuned)
@@ -71,23 +74,38 @@ class MjxWalkSweepBackend:
         # before / after sweeps, --params, --replan); what _one closes over is baked into the
         # program: the key of its exported programs
         key = value_digest(self.h.digest(), self.feet, self.d0, (self.n_ticks, self.duration))
-        axes = (None, 0, 0, 0, 0)
-        self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,
-                                      name="mjx-walk")
-        self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes), mesh,
-                                            in_axes=axes, export_key=key, name="mjx-walk-timed")
         self._W = W
+        axes = (None, 0, 0, 0, 0)
+        if self.rollout_plan == "staged":  # separately compiled stages, compiled side by side (dcmjax.sim.staged)
+            mesh = shard.batch_mesh() if mesh is None else mesh
+            physics = staged.physics_stages(self.h.mx)
+            self._run, self._run_timed = (
+                staged.StagedBatch(functools.partial(self._program, timed=timed), physics, self.n_ticks, mesh, key,
+                                   "mjx-walk-staged" + ("-timed" if timed else "")) for timed in (False, True))
+        else:
+            self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,
+                                          name="mjx-walk")
+            self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes),
+                                                mesh, in_axes=axes, export_key=key, name="mjx-walk-timed")
 
-    def _one(self, params, strategy, direction, impulse, t_push, timed=False):
-        """One cell of the walk with ``params`` (:class:`TscParams`): ``strategy`` v ->
-        stepping = min(v, 1), timing on where v > 1.5."""
+    def _cell_params(self, params, strategy, direction, impulse, t_push, timed):
+        """``params`` (:class:`TscParams`) of one cell: ``strategy`` v -> stepping = min(v, 1),
+        timing on where v > 1.5; the push."""
         dtype = self.d0.qpos.dtype
         v = jnp.asarray(strategy)
         gen = params.gen._replace(stepping=jnp.minimum(v, 1.0) if timed else v,
                                   timing=jnp.where(v > 1.5, 1.0, 0.0).astype(v.dtype) if timed else 0.0)
-        p = params._replace(gen=gen, push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
-        res, _ = self._W.rollout(self.h, p, self.feet, self.n_ticks, self.d0, record=False, timed=timed)
-        return res
+        return params._replace(gen=gen, push=Push(direction, impulse, t_push, jnp.asarray(self.duration, dtype)))
+
+    def _one(self, params, strategy, direction, impulse, t_push, timed=False):
+        """The :class:`TscResult` of one cell (:meth:`_cell_params`), the walk as a scan."""
+        p = self._cell_params(params, strategy, direction, impulse, t_push, timed)
+        return self._W.rollout(self.h, p, self.feet, self.n_ticks, self.d0, record=False, timed=timed)[0]
+
+    def _program(self, params, strategy, direction, impulse, t_push, timed=False):
+        """The :class:`WalkProgram` of one cell, for the staged plan."""
+        p = self._cell_params(params, strategy, direction, impulse, t_push, timed)
+        return self._W.walk_program(self.h, p, self.feet, self.n_ticks, self.d0, record=False, timed=timed)
 
     def evaluate(self, stepping, directions, impulses, push_times=None) -> dict:
         """(B,) columns; ``push_times`` [s into the pushed single support] default to
@@ -126,4 +144,5 @@ class MjxWalkSweepBackend:
                    split_batches=False if getattr(a, "pad_batches", False) else None,
                    one_shape=bool(getattr(a, "one_shape", False)), push_times=push_times,
                    timing_limits=limits_from_option(getattr(a, "timing_limits", None)),
+                   rollout_plan=getattr(a, "rollout_plan", None),
                    **({} if getattr(a, "stumble", None) is None else {"stumble": float(a.stumble)}))

@@ -60,15 +60,16 @@ import numpy as np
 from .. import polygon
 from ..dcm import DOUBLE, SINGLE, phase_at, straight_walk, walk_duration
 from ..gait import FootShape, Gait
-from ..generator import GeneratorInputs, GeneratorParams, init_state, phase_of, ss_durations, tick
+from ..generator import GeneratorInputs, GeneratorParams, init_state, phase_of, tick
 from ..push import StepLimits
 from ..robots import Robot, load_robot
 from ..wbc import ground_force as gf
 from ..wbc import kinematics as kin
-from ..wbc import posture, swing, torso
+from ..wbc import posture, torso
 from ..wbc.estimate import XI_BUFFER, estimate_dcm, predict_dcm, remix_dcm  # noqa: F401 (re-exported)
 from .common import Push, SwingDisturbance, swing_reference, tie_carry
 from .mjx_walk_results import TscResult, TscTrace, as_lip_result, landed_footsteps  # noqa: F401 (re-exported)
+from .mjx_walk_tasks import _leg_torques, _loads, _Setup, _swing_progress, _swing_targets
 
 
 
@@ -170,104 +171,34 @@ def walk_setup(robot, n_steps: int, step_length: float | None = None, t_ss=None,
     return d0, walk_footsteps(robot, n_steps, length, d0), default_params(robot, t_ss, t_ds, **kw)
 
 
-class _Setup(NamedTuple):
-    """Per-rollout constants derived once from the robot and d0."""
+class WalkProgram(NamedTuple):
+    """One walking rollout cut at the physics step, so that a driver may run the tick as a
+    scan (:func:`rollout`) or as separately compiled stages (:mod:`dcmjax.sim.staged`).
 
-    dt: jnp.ndarray
-    b: jnp.ndarray
-    t_sw: jnp.ndarray
-    z0: jnp.ndarray
-    ground: jnp.ndarray
-    lag_steps: jnp.ndarray
-    kp_joint: jnp.ndarray  # (nu,)
-    kd_joint: jnp.ndarray
+    ``carry0``: the state before tick 0. ``pre(carry, k) -> (carry1, d_in, aux, rec)``: the
+    controller at tick ``k`` (stages 1-7 of the module docstring); ``d_in`` is the
+    ``mjx.Data`` to step (torques and the push applied), ``aux`` what the bookkeeping after
+    the step needs, ``rec`` the tick's :class:`TscTrace` (None without ``record``).
+    ``post(carry1, d_next, aux) -> carry2``: fall detection and bookkeeping on the stepped
+    state. ``finish(carry) -> TscResult``."""
 
-
-def _loads(params, gait, ph, cop, pts, corners, stance_foot, new_foot):
-    """Stage 4: load shares w (2,) and each foot's CoP (2, 2)."""
-    in_ss, in_ds = ph.kind == SINGLE, ph.kind == DOUBLE
-    w_l_cop, _, _ = gf.split_cop(cop, pts[0, :2], pts[1, :2])
-    s = jnp.clip(ph.local_time / gait.t_ds, 0.0, 1.0)
-    w_l_time = jnp.where(new_foot == 0, s, 1.0 - s)
-    w_l_ds = params.ds_time_split * w_l_time + (1.0 - params.ds_time_split) * w_l_cop
-    w_l = jnp.where(in_ss, (stance_foot == 0).astype(cop.dtype), jnp.where(in_ds, w_l_ds, w_l_cop))
-    w = jnp.stack([w_l, 1.0 - w_l])
-    cops = gf.foot_cops(cop, w, pts[:, :2], corners)
-    return w, jnp.where(in_ss, jnp.broadcast_to(cop, (2, 2)), cops)
+    carry0: tuple
+    pre: object
+    post: object
+    finish: object
 
 
-def _swing_progress(params, s: _Setup, gait, gst, ph, i, u_sw, timed: bool):
-    """Swing progress u in [0, 1] this tick and the next (for the reference velocity): a
-    pair ``(u, u_xy1, u_z1)`` and the progress carried to the next tick. Planned timing:
-    u = t_loc / t_sw, t_sw = ``sw_frac`` T_SS. Re-timed (``timed``): u is carried and
-    advanced by du = dt (1 - u) / (t_sw - t_loc) with t_sw = ``sw_frac`` times the step's
-    current single support, which is t_loc / t_sw exactly while the timing holds and, when
-    a re-timing moves the touchdown, bends the path continuously towards the new time
-    instead of jumping along it."""
-    if not timed:
-        u = ph.local_time / s.t_sw
-        return (u, (ph.local_time + s.dt) / s.t_sw, u + s.dt / s.t_sw), u_sw
-    t_sw = params.sw_frac * ss_durations(gait, gst)[i]
-    rem = jnp.maximum(t_sw - ph.local_time, s.dt)
-    u_next = jnp.where(ph.kind == SINGLE, jnp.minimum(u_sw + s.dt * (1.0 - u_sw) / rem, 1.0), 0.0)
-    return (u_sw, u_next, u_next), u_next
+class _Aux(NamedTuple):
+    t: jnp.ndarray  # [s]
+    err: jnp.ndarray  # |xi - xi_ref| (xy) [m]
+    stance_mask: jnp.ndarray  # (2,) bool: the foot is not swinging
+    w: jnp.ndarray  # (2,) load shares
+    pts: jnp.ndarray  # (2, 3) sole points before the step [m]
 
 
-def _swing_targets(params, s: _Setup, ph, start_xy, target, t, u3, dist_on, sd):
-    """Stage 6 reference at swing progress ``u3`` (:func:`_swing_progress`): swing-foot
-    position and velocity (3,) (with any stumble offset), the generator's undisturbed
-    r_ref (2,), the swing height, the stumble offset."""
-    in_ss = ph.kind == SINGLE
-    dt = s.dt
-    u, u_xy1, u_z1 = u3
-    xy_gen = swing_reference(start_xy, target, u, 1.0)
-    off = jnp.where(dist_on, sd.displacement(t), 0.0)
-    off1 = jnp.where(dist_on & in_ss, sd.displacement(t + dt), 0.0)
-    xy_ref = xy_gen + jnp.where(in_ss, off, 0.0)
-    xy_ref1 = swing_reference(start_xy, target, u_xy1, 1.0) + off1
-    z_ref = swing.swing_height(u, s.ground, params.lift, params.depth)
-    z_ref1 = swing.swing_height(u_z1, s.ground, params.lift, params.depth)
-    p_ref = jnp.concatenate([xy_ref, z_ref[None]])
-    v_ref = (jnp.concatenate([xy_ref1, z_ref1[None]]) - p_ref) / dt
-    return p_ref, v_ref, xy_gen, z_ref, off
-
-
-def _leg_torques(robot, params, d, pts, rots, cops, w, force, moment, p_ref, v_ref, p_land, blend, is_swing, is_land):
-    """Stages 5 and 6: stance and swing torques (nu,) of both legs."""
-    from mujoco import mjx
-
-    vadr = np.asarray(robot.vadr)
-    own = [jnp.asarray(np.logical_xor(m, robot.leg_mask[1 - c]) & m) for c, m in enumerate(robot.leg_mask)]
-    small = kin.sole_corners(robot, pts, rots, params.sole_scale)
-    tau = jnp.zeros(len(vadr), pts.dtype)
-    for c in range(2):
-        jp_full, jr_full = mjx.jac(robot.mx, d, pts[c], robot.sole_bodies[c])  # (nv, 3) each
-        jp, jr = jp_full[vadr], jr_full[vadr]  # zero off this leg's chain
-        point = jnp.concatenate([cops[c], pts[c, 2:]])
-        jp_cop = gf.point_jacobian(jp, jr, point, pts[c])
-        m_clip = torso.clip_moment_to_sole(moment, cops[c], force[2], small[c])
-        m_c = params.moment_clip * m_clip + (1.0 - params.moment_clip) * moment
-        tau_sup = gf.stance_torque(jp_cop, jr, w[c], force, m_c)
-        v_foot, om_foot = jp_full.T @ d.qvel, jr_full.T @ d.qvel
-        rot0 = jnp.asarray(robot.sole_rot0[c], pts.dtype)
-        m_sw = params.kp_swo * torso.vee_error(rots[c] @ rot0.T) - params.kd_swo * om_foot
-        f_sw = params.kp_sw * (p_ref - pts[c]) + params.kd_sw * (v_ref - v_foot)
-        f_land = params.kp_sw * (p_land - pts[c]) - params.kd_sw * v_foot
-        tau_sw = own[c] * swing.foot_task_torque(jp, jr, f_sw, m_sw)
-        tau_land = own[c] * swing.foot_task_torque(jp, jr, f_land, m_sw)
-        tau = tau + jnp.where(is_swing[c], tau_sw, tau_sup + jnp.where(is_land[c], blend, 0.0) * tau_land)
-    return tau
-
-
-def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True, timed: bool = False):
-    """Walk ``footsteps`` (n+1, 3) for ``n_ticks`` physics steps from ``d0``; returns
-    ``(TscResult, TscTrace or None)``. One robot; every parameter traced; ``n_ticks``,
-    ``record`` and ``timed`` static. ``timed``: the generator state carries the step
-    durations, so ``params.gen.timing`` > 0 re-times them (step-timing adaptation,
-    :mod:`dcmjax.timing`); the phase, the load split and the swing path then follow the
-    re-timed walk. Without it, the paper's walk exactly."""
-    from mujoco import mjx
-
+def walk_program(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True,
+                 timed: bool = False) -> WalkProgram:
+    """:class:`WalkProgram` of the walk of :func:`rollout` (same arguments)."""
     dtype = d0.qpos.dtype
     params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, dtype), params)
     footsteps = jnp.asarray(footsteps, dtype)
@@ -284,8 +215,8 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
     lo, hi = jnp.asarray(robot.ctrl_lo, dtype), jnp.asarray(robot.ctrl_hi, dtype)
     inf, zero = jnp.asarray(jnp.inf, dtype), jnp.asarray(0.0, dtype)
 
-    def body(carry, k):
-        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf, cop_buf, u_sw = carry
+    def pre(carry, k):
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, last_err, xi_buf, cop_buf, u_sw = carry
         t = k * dt
         com, com_vel, v_est, xi_now, xi, xi_buf = estimate_dcm(robot, d, k, xi_buf, cop_buf, params.vel_mix,
                                                                s.lag_steps, params.xi_predict, s.dt, s.b)
@@ -332,26 +263,7 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
         tau = tau + d.qfrc_bias[robot.vadr] + posture.posture_torque(robot, d, s.kp_joint, s.kd_joint)
         tau = jnp.clip(tau, lo, hi)
         xfrc = kin.push_wrench(robot, params.push, t, d.xfrc_applied.shape[0], dtype)
-        d_next = mjx.step(robot.mx, d.replace(ctrl=tau, xfrc_applied=xfrc))
-        falls = kin.fall_detected(robot, d_next, params.pelvis_min, params.tilt_max)
-        freeze = fallen | falls
-        d_new = jax.tree_util.tree_map(lambda a_, o: jnp.where(freeze, o, a_), d_next, d)
-        t_fall = jnp.where(falls & ~fallen, t + dt, t_fall)
-        # bookkeeping: DCM error, slip of loaded feet (w > 0.3: a foot lands moving a little)
         err = polygon.safe_norm((xi_now - out.xi_ref)[:2])
-        ok = ~fallen
-        se2 = se2 + jnp.where(ok, err**2, 0.0)
-        emax = jnp.where(ok, jnp.maximum(emax, err), emax)
-        cnt = cnt + ok.astype(dtype)
-        new_pts = kin.sole_frames(robot, d_next)[0][:, :2]
-        stance_mask = jnp.stack([~is_swing[0], ~is_swing[1]])
-        loaded = stance_mask & (w > 0.3)
-        moved = jnp.sqrt(jnp.sum((new_pts - pts[:, :2]) ** 2, axis=1) + 1e-30)
-        slip = slip + jnp.where(ok, jnp.sum(jnp.where(loaded, moved, 0.0)), 0.0)
-        anchor = jnp.where(loaded[:, None], anchor, new_pts)
-        disp = jnp.sqrt(jnp.sum((new_pts - anchor) ** 2, axis=1) + 1e-30)
-        slip_max = jnp.where(ok, jnp.maximum(slip_max, jnp.max(jnp.where(loaded, disp, 0.0))), slip_max)
-        liftoff = jnp.where(stance_mask[:, None], new_pts, liftoff)
         rec = None
         if record:
             rec = TscTrace(t, com, xi_now, out.xi_ref, out.vrp_cmd, cop, pts, jnp.concatenate([xy_gen, z_ref[None]]),
@@ -359,19 +271,65 @@ def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record
                            com + s.b * com_vel, out.vrp_ref, out.footsteps, out.index, out.xi_error,
                            out.xi_error_ankle, out.xi_error_step, pts[jnp.where(in_ss, swing_foot, stance_foot)],
                            swing_err, d.qpos, out.ss_duration)
-        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, err, xi_buf,
-                cop_buf, u_sw), rec
+        carry1 = (d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, last_err, xi_buf, cop_buf,
+                  u_sw)
+        aux = _Aux(t, err, jnp.stack([~is_swing[0], ~is_swing[1]]), w, pts)
+        return carry1, d.replace(ctrl=tau, xfrc_applied=xfrc), aux, rec
+
+    def post(carry1, d_next, aux):
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, _, xi_buf, cop_buf, u_sw = carry1
+        falls = kin.fall_detected(robot, d_next, params.pelvis_min, params.tilt_max)
+        freeze = fallen | falls
+        d_new = jax.tree_util.tree_map(lambda a_, o: jnp.where(freeze, o, a_), d_next, d)
+        t_fall = jnp.where(falls & ~fallen, aux.t + dt, t_fall)
+        # bookkeeping: DCM error, slip of loaded feet (w > 0.3: a foot lands moving a little)
+        ok = ~fallen
+        se2 = se2 + jnp.where(ok, aux.err**2, 0.0)
+        emax = jnp.where(ok, jnp.maximum(emax, aux.err), emax)
+        cnt = cnt + ok.astype(dtype)
+        new_pts = kin.sole_frames(robot, d_next)[0][:, :2]
+        loaded = aux.stance_mask & (aux.w > 0.3)
+        moved = jnp.sqrt(jnp.sum((new_pts - aux.pts[:, :2]) ** 2, axis=1) + 1e-30)
+        slip = slip + jnp.where(ok, jnp.sum(jnp.where(loaded, moved, 0.0)), 0.0)
+        anchor = jnp.where(loaded[:, None], anchor, new_pts)
+        disp = jnp.sqrt(jnp.sum((new_pts - anchor) ** 2, axis=1) + 1e-30)
+        slip_max = jnp.where(ok, jnp.maximum(slip_max, jnp.max(jnp.where(loaded, disp, 0.0))), slip_max)
+        liftoff = jnp.where(aux.stance_mask[:, None], new_pts, liftoff)
+        return (d_new, gst, freeze, t_fall, se2, emax, cnt, slip, anchor, slip_max, liftoff, aux.err, xi_buf,
+                cop_buf, u_sw)
+
+    def finish(carry):
+        d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _, _ = carry
+        ph = phase_of(gait, gst, jnp.minimum(t_fall, n_ticks * dt))
+        ss_change = gst.ss_change if timed else jnp.zeros(n + 1, dtype)
+        return TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
+                         gst.footsteps, jnp.where(fallen, inf, last_err), cnt, ss_change)
 
     f0 = pts0[:, :2]
     carry0 = (d0, init_state(footsteps, timing=timed), jnp.asarray(False), inf, zero, zero, zero, zero, f0, zero, f0,
               zero, jnp.zeros((XI_BUFFER, 3), dtype), jnp.zeros((XI_BUFFER, 2), dtype), zero)
-    carry, trace = jax.lax.scan(body, tie_carry(carry0, params, footsteps), jnp.arange(n_ticks))
-    d, gst, fallen, t_fall, se2, emax, cnt, slip, _, slip_max, _, last_err, _, _, _ = carry
-    ph = phase_of(gait, gst, jnp.minimum(t_fall, n_ticks * dt))
-    ss_change = gst.ss_change if timed else jnp.zeros(n + 1, dtype)
-    res = TscResult(fallen, t_fall, jnp.sqrt(se2 / jnp.maximum(cnt, 1.0)), emax, slip, slip_max, ph.step,
-                    gst.footsteps, jnp.where(fallen, inf, last_err), cnt, ss_change)
-    return res, trace
+    return WalkProgram(tie_carry(carry0, params, footsteps), pre, post, finish)
+
+
+def rollout(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, record: bool = True, timed: bool = False):
+    """Walk ``footsteps`` (n+1, 3) for ``n_ticks`` physics steps from ``d0``; returns
+    ``(TscResult, TscTrace or None)``. One robot; every parameter traced; ``n_ticks``,
+    ``record`` and ``timed`` static. ``timed``: the generator state carries the step
+    durations, so ``params.gen.timing`` > 0 re-times them (step-timing adaptation,
+    :mod:`dcmjax.timing`); the phase, the load split and the swing path then follow the
+    re-timed walk. Without it, the paper's walk exactly. A scan of :func:`walk_program`'s
+    tick around ``mjx.step``."""
+    from mujoco import mjx
+
+    prog = walk_program(robot, params, footsteps, n_ticks, d0, record, timed)
+
+    def body(carry, k):
+        carry1, d_in, aux, rec = prog.pre(carry, k)
+        return prog.post(carry1, mjx.step(robot.mx, d_in), aux), rec
+
+    carry, trace = jax.lax.scan(body, prog.carry0, jnp.arange(n_ticks))
+    return prog.finish(carry), trace
+
 
 _CACHE: dict = {}
 

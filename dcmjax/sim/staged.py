@@ -1,0 +1,256 @@
+"""A batched walking rollout run as several programs compiled side by side.
+
+Why: a cold MJX sweep on a GPU spends most of its time in XLA compiling the one rollout
+program (about 17 s on a fast host, 25-35 s on slow ones, for toro), and XLA compiles one
+program on about 3.4 of the host's cores. Separate programs compile in parallel: on one H200
+(2026-12-24, ``docs/gpu/h200_2026-12-24_staged/``) ``mjx.step`` of toro, batch 432, compiled
+in 10.6 s as one program and in 6.0 s as the five pieces of :func:`physics_stages` side by
+side; two copies of the whole step in two threads took 9.4 s, not 21. So
+:class:`StagedBatch` cuts every tick into a few programs (the controller before the step,
+``mjx.step`` in pieces, the bookkeeping after it: :class:`WalkProgram` in
+:mod:`dcmjax.sim.mjx_walk_tsc`), traces them one after another, compiles them in threads,
+and runs the ticks from a Python loop. The stages pass the whole state as one flat array per
+dtype (:class:`Packer`): passed as its 150 leaves, a tick took 19 ms instead of 3 ms.
+
+Where to cut was measured per tick (warm, batch 432, 1375 ticks, one H200): the scan 0.89 ms;
+seven programs (controller | kinematics | rest of position | velocity | solver | integrator |
+bookkeeping) 2.99 ms; four (controller | kinematics | rest of position + velocity | solver +
+integrator + bookkeeping) **1.13 ms**, the first call 13.4 s against the scan's 23.6 s; three
+with a cut between the position and velocity stages 2.36 ms. The default is the four. A cold
+Fig. 5 sweep of toro (24 x 2) on one H200 took 27.0 / 29.8 s as a process against the scan's
+40.7 s on the same machine (XLA's compilation 12.8 / 14.0 s against 27.0 s; the rollouts 3.4
+against 2.9 s a call). The ops are those of the scan; only the cut into programs differs, so
+values differ in the last float bits (XLA fuses each program on its own): 5 of 48 cells of
+that sweep read differently from the scan's, as two runs of one program do (3-5). On a CPU the
+scan stays the default: XLA:CPU already compiles one program on both cores, and there a
+staged tick costs 3-5x the scan's (batch 4).
+"""
+
+from __future__ import annotations
+
+import functools
+from concurrent.futures import ThreadPoolExecutor
+from typing import Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+PLANS = ("scan", "staged")
+
+
+def default_plan() -> str:
+    """``"staged"`` on a GPU (compilation dominates a cold sweep), ``"scan"`` elsewhere."""
+    return "staged" if jax.default_backend() == "gpu" else "scan"
+
+
+def check_plan(plan: str | None) -> str:
+    """``plan`` (None: :func:`default_plan`), or ValueError naming the field."""
+    if plan is None:
+        return default_plan()
+    if plan not in PLANS:
+        raise ValueError(f"rollout_plan: must be one of {', '.join(PLANS)}, got {plan!r}")
+    return plan
+
+
+def physics_stages(mx) -> list:
+    """``mjx.step(mx, d)`` as functions ``d -> d`` whose composition is ``mjx.step``: the
+    kinematics, the rest of the position stage (``mjx.fwd_position`` after the kinematics,
+    then ``sensor_pos``), the velocity stage with actuation and the smooth acceleration, the
+    constraint solver (``sensor_acc``), the integrator; the order is ``mjx.forward``'s (tested
+    against ``mjx.step``). Models the cut does not cover (another integrator, MuJoCo Warp)
+    get ``[mjx.step]`` whole."""
+    from mujoco import mjx
+
+    integrators = {mjx.IntegratorType.EULER: mjx.euler, mjx.IntegratorType.IMPLICITFAST: mjx.implicit}
+    if getattr(mx, "impl", mjx.Impl.JAX) != mjx.Impl.JAX or mx.opt.integrator not in integrators:
+        return [lambda d: mjx.step(mx, d)]
+    position = (mjx.com_pos, mjx.camlight, mjx.tendon, mjx.crb, mjx.tendon_armature, mjx.factor_m, mjx.collision,
+                mjx.make_constraint, mjx.transmission, mjx.sensor_pos)
+    velocity = (mjx.fwd_velocity, mjx.sensor_vel, mjx.fwd_actuation, mjx.fwd_acceleration)
+
+    def chain(fns):
+        def run(d):
+            for f in fns:
+                d = f(mx, d)
+            return d
+        return run
+
+    def solve(d):
+        if d._impl.efc_J.size == 0:  # as mjx.forward: no constraint rows, the smooth acceleration
+            return d.replace(qacc=d.qacc_smooth)
+        return mjx.sensor_acc(mx, mjx.solve(mx, d))
+
+    return [lambda d: mjx.kinematics(mx, d), chain(position), chain(velocity), solve,
+            lambda d: integrators[mx.opt.integrator](mx, d)]
+
+
+class Packer:
+    """The layout of one pytree (its leaves' shapes and dtypes, e.g. from ``jax.eval_shape``)
+    as one flat array per dtype: ``pack(tree) -> {dtype name: (n,) array}``, ``unpack``
+    back. For one rollout; ``jax.vmap`` makes them (B, n)."""
+
+    def __init__(self, example):
+        leaves, self.tree = jax.tree_util.tree_flatten(example)
+        self.slots, sizes = [], {}
+        for x in leaves:
+            name, size = jnp.dtype(x.dtype).name, int(np.prod(x.shape, dtype=int))
+            self.slots.append((name, sizes.get(name, 0), tuple(x.shape)))
+            sizes[name] = sizes.get(name, 0) + size
+        self.sizes = sizes
+
+    def pack(self, tree, xp=jnp) -> dict:
+        """``xp``: ``jnp`` inside a program, ``np`` for host values (nothing compiled)."""
+        leaves, tree_def = jax.tree_util.tree_flatten(tree)
+        if tree_def != self.tree:
+            raise ValueError(f"pack: the tree {tree_def} is not the layout's {self.tree}")
+        parts: dict = {name: [] for name in self.sizes}
+        for (name, _, shape), x in zip(self.slots, leaves):
+            x = xp.asarray(x)
+            if x.shape != shape or x.dtype.name != name:
+                raise ValueError(f"pack: a leaf of shape {x.shape} {x.dtype} where the layout has {shape} {name}")
+            parts[name].append(x.reshape(-1))
+        return {name: xp.concatenate(p) if p else xp.zeros(0, name) for name, p in parts.items()}
+
+    def unpack(self, flat: dict):
+        leaves = [flat[name][off:off + int(np.prod(shape, dtype=int))].reshape(shape) for name, off, shape in self.slots]
+        return jax.tree_util.tree_unflatten(self.tree, leaves)
+
+
+class _Programs(NamedTuple):
+    init: Callable
+    tick: list
+    finish: Callable
+
+
+class StagedBatch:
+    """Drop-in for :func:`dcmjax.shard.shard_batch` of a vmapped walking rollout:
+    ``self(params, *cells)`` -> the batched :class:`TscResult`; ``program(params, *cell) ->
+    WalkProgram`` builds one robot's walk (``cell``: scalars); ``physics``: the functions of
+    :func:`physics_stages`; ``n_ticks`` physics steps. Cells are sharded over ``mesh`` as
+    :class:`dcmjax.shard.ShardedBatch` shards them; each stage is an
+    :class:`dcmjax.aot.ExportedJit` (``export_key``, ``name`` + the stage's index), so a warm
+    run reads every stage from disk. Each batch size compiles once (under a lock).
+    ``groups``: how many consecutive stages of [controller, *physics, bookkeeping] each
+    program runs (default: the measured four programs, module docstring; one per stage for
+    other physics cuts); ``pack``: pass the state as one array per dtype (False: as its
+    leaves, for the measurement only)."""
+
+    def __init__(self, program: Callable, physics: list, n_ticks: int, mesh, export_key: str | None, name: str,
+                 groups=None, pack: bool = True):
+        from jax.sharding import NamedSharding, PartitionSpec as P
+
+        from ..aot import ExportedJit
+        from ..shard import AXIS
+
+        self.program, self.n_ticks, self.mesh = program, int(n_ticks), mesh
+        self.n_devices = int(mesh.devices.size)
+        self.batched, self.replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
+        self._physics = list(physics)
+        n_fns = len(self._physics) + 2
+        if groups is None:  # measured per tick (module docstring): a cut between mjx's position and
+            # velocity stages made a tick 2.6x slower on the GPU (reason not found), the others little
+            groups = (1, 1, 2, 3) if n_fns == 7 else (1,) * n_fns
+        self.groups = tuple(groups)
+        if sum(self.groups) != n_fns or min(self.groups) < 1:
+            raise ValueError(f"groups: positive counts of consecutive stages summing to {n_fns}, got {self.groups}")
+        self.pack = bool(pack)
+        self._key, self._name = export_key, name
+        self._ExportedJit = ExportedJit
+        self._compiled: dict = {}
+        import threading
+
+        self._lock = threading.Lock()
+
+    def _layouts(self, params, cells):
+        """Packers of the parameters and of one rollout's stage state (k, carry, d, aux)."""
+        cell = jax.ShapeDtypeStruct(cells.shape[1:], cells.dtype)
+
+        def state0(p, c):
+            prog = self.program(p, *c)
+            carry1, d_in, aux, _ = prog.pre(prog.carry0, jnp.int32(0))
+            return jnp.int32(0), prog.carry0, d_in, aux
+
+        return Packer(params), Packer(jax.eval_shape(state0, params, cell))
+
+    def _build(self, params, cells):
+        """Every stage's program for this batch, traced one after another here and compiled
+        side by side in threads."""
+        pk, sk = self._layouts(params, cells)
+
+        def stage(fn, out_state=True):
+            def one(flat_params, cell, flat_state):
+                p = pk.unpack(flat_params)
+                prog = self.program(p, *[cell[i] for i in range(cell.shape[0])])
+                state = flat_state if flat_state is None or not self.pack else sk.unpack(flat_state)
+                out = fn(prog, state)
+                return sk.pack(out) if out_state and self.pack else out
+            return one
+
+        def init(prog, _):
+            d0 = prog.carry0[0]
+            _, _, aux, _ = jax.eval_shape(prog.pre, prog.carry0, jnp.int32(0))
+            zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), aux)
+            return jnp.int32(0), prog.carry0, d0, zeros
+
+        def pre(prog, s):
+            k, carry, _, _ = s
+            carry1, d_in, aux, _ = prog.pre(carry, k)
+            return k, carry1, d_in, aux
+
+        def physics(f):
+            return lambda prog, s: (s[0], s[1], f(s[2]), s[3])
+
+        def post(prog, s):
+            k, carry1, d_next, aux = s
+            return k + 1, prog.post(carry1, d_next, aux), d_next, aux
+
+        fns = [pre] + [physics(f) for f in self._physics] + [post]
+        cuts = np.cumsum((0,) + self.groups)
+        fns = [functools.reduce(lambda f, g: lambda prog, s: g(prog, f(prog, s)), fns[a:b])
+               for a, b in zip(cuts[:-1], cuts[1:])]
+        flat_params = jax.device_put(pk.pack(params, np), self.replicated)
+        init_one = stage(init)
+        init_batch = jax.vmap(lambda p, c: init_one(p, c, None), in_axes=(None, 0))
+        state = jax.eval_shape(init_batch, flat_params, cells)
+        shard = (self.replicated, self.batched, self.batched)
+        jits = [(self._ExportedJit(init_batch, shard[:2], self.batched, self._key, f"{self._name}-init"),
+                 (flat_params, cells))]
+        jits += [(self._ExportedJit(jax.vmap(stage(f), in_axes=(None, 0, 0)), shard, self.batched, self._key,
+                                    f"{self._name}-{i}"), (flat_params, cells, state)) for i, f in enumerate(fns)]
+        jits.append((self._ExportedJit(jax.vmap(stage(lambda prog, s: prog.finish(s[1]), False), in_axes=(None, 0, 0)),
+                                       shard, self.batched, self._key, f"{self._name}-finish"),
+                     (flat_params, cells, state)))
+        with ThreadPoolExecutor(len(jits)) as pool:
+            futures = [pool.submit(j.lower(*args).compile) for j, args in jits]
+            compiled = [f.result() for f in futures]
+        return _Programs(compiled[0], compiled[1:-1], compiled[-1]), pk
+
+    def __call__(self, params, *cells):
+        from ..shard import round_up
+
+        cols = np.stack([np.asarray(c) for c in cells], axis=1)
+        k = len(cols)
+        size = round_up(max(k, 1), self.n_devices)
+        if size > k:
+            cols = np.concatenate([cols, np.repeat(cols[-1:] if k else np.zeros((1, cols.shape[1]), cols.dtype),
+                                                   size - k, axis=0)])
+        cells_d = jax.device_put(cols, self.batched)
+        sig = (size, cols.dtype.name)
+        with self._lock:
+            if sig not in self._compiled:
+                self._compiled[sig] = self._build(params, cells_d)
+        progs, pk = self._compiled[sig]
+        flat_params = jax.device_put(pk.pack(params, np), self.replicated)
+        state = progs.init(flat_params, cells_d)
+        # XLA:CPU runs every device's part of a program on one small thread pool: two programs
+        # in flight whose parts meet in an all-reduce (the solver's loop over a sharded batch)
+        # can each hold a thread the other needs, and wait for ever (seen on 2 cores, 2 devices)
+        wait = self.n_devices > 1 and self.mesh.devices.flat[0].platform == "cpu"
+        for _ in range(self.n_ticks):
+            for run in progs.tick:
+                state = run(flat_params, cells_d, state)
+                if wait:
+                    jax.block_until_ready(state)
+        out = progs.finish(flat_params, cells_d, state)
+        return out if size == k else jax.tree_util.tree_map(lambda a: a[:k], out)

@@ -1,0 +1,141 @@
+"""The staged rollout plan (dcmjax.sim.staged): mjx.step cut into stages, the state packed,
+and the staged walking sweep against the scan."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dcmjax.sim import staged
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+PENDULUM = """
+<mujoco>
+  <option integrator="implicitfast" timestep="0.005"/>
+  <worldbody>
+    <body name="arm" pos="0 0 1">
+      <joint name="hinge" type="hinge" axis="0 1 0" damping="0.3"/>
+      <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.03" mass="1" contype="0" conaffinity="0"/>
+      <site name="tip" pos="0.4 0 0"/>
+    </body>
+  </worldbody>
+  <actuator><motor joint="hinge"/></actuator>
+  <sensor><framepos objtype="site" objname="tip"/><jointvel joint="hinge"/></sensor>
+</mujoco>
+"""
+
+
+def _models():
+    import mujoco
+    from mujoco import mjx
+
+    from dcmjax.robots import load_robot
+
+    toro = load_robot("toro")
+    pend = mujoco.MjModel.from_xml_string(PENDULUM)
+    return {"toro": (toro.mj, toro.mx), "pendulum": (pend, mjx.put_model(pend))}
+
+
+@pytest.mark.parametrize("name", ["toro", "pendulum"])
+def test_physics_stages_compose_to_mjx_step(name):
+    """The stages, each jitted on its own, give mjx.step's next state: toro (contacts, the
+    Newton solver, Euler) and a pendulum (no constraint rows, sensors, implicitfast)."""
+    import mujoco
+    from mujoco import mjx
+
+    mj, mx = _models()[name]
+    rng = np.random.default_rng(3)
+    d = mujoco.MjData(mj)
+    if mj.nkey:
+        mujoco.mj_resetDataKeyframe(mj, d, 0)
+    d.qvel[:] = 0.3 * rng.standard_normal(mj.nv)
+    d.ctrl[:] = 0.5 * rng.standard_normal(mj.nu)
+    dx = mjx.put_data(mj, d)
+    stages = staged.physics_stages(mx)
+    assert len(stages) == 5
+    want = jax.jit(lambda x: mjx.step(mx, x))(dx)
+    got = dx
+    for f in stages:
+        got = jax.jit(f)(got)
+    for field in ("qpos", "qvel", "qacc", "sensordata", "qfrc_constraint", "time"):
+        np.testing.assert_allclose(np.asarray(getattr(got, field)), np.asarray(getattr(want, field)),
+                                   rtol=2e-5, atol=2e-5, err_msg=field)
+
+
+dtypes = st.sampled_from([np.float32, np.int32, np.bool_])
+shapes = st.lists(st.integers(0, 3), min_size=0, max_size=3).map(tuple)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(shapes, dtypes), min_size=1, max_size=6), st.integers(0, 2**31 - 1))
+def test_packer_round_trips_any_tree(leaves, seed):
+    rng = np.random.default_rng(seed)
+    tree = {f"x{i}": (rng.standard_normal(s) * 5).astype(t) for i, (s, t) in enumerate(leaves)}
+    packer = staged.Packer(tree)
+    flat = packer.pack(tree, np)
+    assert {k: v.shape for k, v in flat.items()} == {k: (n,) for k, n in packer.sizes.items()}
+    back = packer.unpack({k: jnp.asarray(v) for k, v in flat.items()})
+    for k in tree:
+        assert back[k].dtype == tree[k].dtype and back[k].shape == tree[k].shape
+        np.testing.assert_array_equal(np.asarray(back[k]), tree[k])
+
+
+def test_packer_names_what_does_not_fit_its_layout():
+    packer = staged.Packer({"a": np.zeros(3, np.float32)})
+    with pytest.raises(ValueError, match="tree"):
+        packer.pack({"b": np.zeros(3, np.float32)}, np)
+    with pytest.raises(ValueError, match=r"\(4,\)"):
+        packer.pack({"a": np.zeros(4, np.float32)}, np)
+
+
+def test_plan_option_is_checked_by_name():
+    assert staged.check_plan(None) == ("staged" if jax.default_backend() == "gpu" else "scan")
+    with pytest.raises(ValueError, match="rollout_plan"):
+        staged.check_plan("unrolled")
+
+
+def test_staged_walk_reads_as_the_scan(walker):
+    """The same cells through both plans: the same outcomes, the DCM errors, slips and
+    footsteps equal to float32 rounding (the programs fuse differently); a batch of 3 is
+    padded and cut back."""
+    cols = (np.array([1.0, 0.0, 1.0]), np.deg2rad([0.0, 90.0, 200.0]), np.array([5.0, 30.0, 300.0]))
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
+
+    staged_walker = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
+    scan, staged_ = walker.evaluate(*cols), staged_walker.evaluate(*cols)
+    np.testing.assert_array_equal(staged_["recovered"], scan["recovered"])
+    assert not scan["recovered"][2]  # 300 N s: a fall, frozen and reported, next to walking cells
+    np.testing.assert_allclose(staged_["t_fall"], scan["t_fall"], atol=0.01)
+    for key in ("max_xi_error", "max_footstep_change"):
+        np.testing.assert_allclose(staged_[key][:2], scan[key][:2], rtol=1e-3, atol=1e-4, err_msg=key)
+
+
+TWO_DEVICES = textwrap.dedent("""
+    import json, jax, numpy as np
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
+    assert len(jax.local_devices()) == 2
+    b = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
+    out = b.evaluate(np.array([1.0, 1.0, 0.0]), np.deg2rad([0.0, 90.0, 90.0]), np.array([5.0, 300.0, 5.0]))
+    print(json.dumps({k: np.asarray(v, float).tolist() for k, v in out.items()}))
+""")
+
+
+def test_staged_walk_sharded_over_two_cpu_devices_finishes():
+    """Sharded over two XLA:CPU devices, the staged programs meet in all-reduces (the solver's
+    loop over the batch); with several programs in flight that deadlocked on 2 cores, so
+    there each program is waited for. The batch of 3 is padded to 4, 2 a device."""
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1",
+               JAX_PLATFORMS="cpu", DCMJAX_EXPORT_CACHE="", PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    res = subprocess.run([sys.executable, "-c", TWO_DEVICES], env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    out = json.loads(res.stdout.strip().splitlines()[-1])
+    assert out["recovered"] == [1.0, 0.0, 1.0]
