@@ -163,7 +163,8 @@ class StagedBatch:
         self._lock = threading.Lock()
 
     def _layouts(self, params, cells):
-        """Packers of the parameters and of one rollout's stage state (k, carry, d, aux)."""
+        """Packers of the parameters and of one rollout's stage state (k, carry, d, aux), and
+        that state's shapes."""
         cell = jax.ShapeDtypeStruct(cells.shape[1:], cells.dtype)
 
         def state0(p, c):
@@ -171,31 +172,32 @@ class StagedBatch:
             carry1, d_in, aux, _ = prog.pre(prog.carry0, jnp.int32(0))
             return jnp.int32(0), prog.carry0, d_in, aux
 
-        return Packer(params), Packer(jax.eval_shape(state0, params, cell))
+        shape = jax.eval_shape(state0, params, cell)
+        return Packer(params), Packer(shape), shape
 
     def _build(self, params, cells):
         """Every stage's program for this batch, traced one after another here and compiled
         side by side in threads."""
-        pk, sk = self._layouts(params, cells)
+        pk, sk, shape = self._layouts(params, cells)
 
         def stage(fn, out_state=True):
             def one(flat_params, cell, flat_state):
-                p = pk.unpack(flat_params)
-                prog = self.program(p, *[cell[i] for i in range(cell.shape[0])])
+                # the walk is built (traced) only in programs that use it, not in the physics' own
+                prog = functools.cache(lambda: self.program(pk.unpack(flat_params),
+                                                            *[cell[i] for i in range(cell.shape[0])]))
                 state = flat_state if flat_state is None or not self.pack else sk.unpack(flat_state)
                 out = fn(prog, state)
                 return sk.pack(out) if out_state and self.pack else out
             return one
 
         def init(prog, _):
-            d0 = prog.carry0[0]
-            _, _, aux, _ = jax.eval_shape(prog.pre, prog.carry0, jnp.int32(0))
-            zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), aux)
-            return jnp.int32(0), prog.carry0, d0, zeros
+            carry0 = prog().carry0
+            zeros = jax.tree_util.tree_map(lambda s: jnp.zeros(s.shape, s.dtype), shape[3])
+            return jnp.int32(0), carry0, carry0[0], zeros
 
         def pre(prog, s):
             k, carry, _, _ = s
-            carry1, d_in, aux, _ = prog.pre(carry, k)
+            carry1, d_in, aux, _ = prog().pre(carry, k)
             return k, carry1, d_in, aux
 
         def physics(f):
@@ -203,7 +205,7 @@ class StagedBatch:
 
         def post(prog, s):
             k, carry1, d_next, aux = s
-            return k + 1, prog.post(carry1, d_next, aux), d_next, aux
+            return k + 1, prog().post(carry1, d_next, aux), d_next, aux
 
         fns = [pre] + [physics(f) for f in self._physics] + [post]
         cuts = np.cumsum((0,) + self.groups)
@@ -218,7 +220,7 @@ class StagedBatch:
                  (flat_params, cells))]
         jits += [(self._ExportedJit(jax.vmap(stage(f), in_axes=(None, 0, 0)), shard, self.batched, self._key,
                                     f"{self._name}-{i}"), (flat_params, cells, state)) for i, f in enumerate(fns)]
-        jits.append((self._ExportedJit(jax.vmap(stage(lambda prog, s: prog.finish(s[1]), False), in_axes=(None, 0, 0)),
+        jits.append((self._ExportedJit(jax.vmap(stage(lambda prog, s: prog().finish(s[1]), False), in_axes=(None, 0, 0)),
                                        shard, self.batched, self._key, f"{self._name}-finish"),
                      (flat_params, cells, state)))
         with ThreadPoolExecutor(len(jits)) as pool:
