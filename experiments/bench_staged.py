@@ -17,9 +17,10 @@ import argparse
 import sys
 import time
 
+from dcmjax.sim.staged import DEFAULT_GROUPS
 from experiments.robot_args import add_robot_args, load
 
-PLANS = {"scan": None, "staged4": ((1, 1, 2, 3), True), "staged7": (None, True), "staged3": ((1, 2, 4), True),
+PLANS = {"scan": None, "staged4": (DEFAULT_GROUPS, True), "staged7": (None, True), "staged3": ((1, 2, 4), True),
          "staged2": ((1, 6), True), "staged7-leaves": ((1,) * 7, False)}
 
 

@@ -112,6 +112,16 @@ def test_staged_walk_reads_as_the_scan(walker):
 
     staged_walker = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
     scan, staged_ = walker.evaluate(*cols), staged_walker.evaluate(*cols)
+    # a parameter set of another layout (the stepping law's own velocity mix set) gets its own programs
+    base = staged_walker.params
+    staged_walker.params = walker.params = base._replace(step_vel_mix=0.0)
+    try:
+        mixed_scan, mixed_staged = walker.evaluate(*cols), staged_walker.evaluate(*cols)
+    finally:
+        staged_walker.params = walker.params = base
+    assert len(staged_walker._run._compiled) == 2
+    np.testing.assert_array_equal(mixed_staged["recovered"], mixed_scan["recovered"])
+    np.testing.assert_allclose(mixed_staged["max_xi_error"][:2], mixed_scan["max_xi_error"][:2], rtol=1e-3, atol=1e-4)
     np.testing.assert_array_equal(staged_["recovered"], scan["recovered"])
     assert not scan["recovered"][2]  # 300 N s: a fall, frozen and reported, next to walking cells
     np.testing.assert_allclose(staged_["t_fall"], scan["t_fall"], atol=0.01)
@@ -139,3 +149,13 @@ def test_staged_walk_sharded_over_two_cpu_devices_finishes():
     assert res.returncode == 0, res.stderr[-3000:]
     out = json.loads(res.stdout.strip().splitlines()[-1])
     assert out["recovered"] == [1.0, 0.0, 1.0]
+
+
+def test_bench_staged_names_a_bad_plan_or_batch_before_tracing():
+    from experiments.bench_staged import PLANS, main
+
+    with pytest.raises(ValueError, match="^plans: each one of"):
+        main(["--plans", "scan,unrolled"])
+    with pytest.raises(ValueError, match="^batch: must be >= 1"):
+        main(["--batch", "0", "--plans", "scan"])
+    assert PLANS["staged4"][0] == (1, 1, 2, 3)  # the benchmark's default cut is the library's

@@ -37,6 +37,9 @@ import jax.numpy as jnp
 import numpy as np
 
 PLANS = ("scan", "staged")
+# programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
+# controller | kinematics | rest of position + velocity | solver + integrator + bookkeeping
+DEFAULT_GROUPS = (1, 1, 2, 3)
 
 
 def default_plan() -> str:
@@ -130,7 +133,8 @@ class StagedBatch:
     :func:`physics_stages`; ``n_ticks`` physics steps. Cells are sharded over ``mesh`` as
     :class:`dcmjax.shard.ShardedBatch` shards them; each stage is an
     :class:`dcmjax.aot.ExportedJit` (``export_key``, ``name`` + the stage's index), so a warm
-    run reads every stage from disk. Each batch size compiles once (under a lock).
+    run reads every stage from disk. Each batch size and parameter layout compiles once (under a
+    lock).
     ``groups``: how many consecutive stages of [controller, *physics, bookkeeping] each
     program runs (default: the measured four programs, module docstring; one per stage for
     other physics cuts); ``pack``: pass the state as one array per dtype (False: as its
@@ -150,7 +154,7 @@ class StagedBatch:
         n_fns = len(self._physics) + 2
         if groups is None:  # measured per tick (module docstring): a cut between mjx's position and
             # velocity stages made a tick 2.6x slower on the GPU (reason not found), the others little
-            groups = (1, 1, 2, 3) if n_fns == 7 else (1,) * n_fns
+            groups = DEFAULT_GROUPS if n_fns == 7 else (1,) * n_fns
         self.groups = tuple(groups)
         if sum(self.groups) != n_fns or min(self.groups) < 1:
             raise ValueError(f"groups: positive counts of consecutive stages summing to {n_fns}, got {self.groups}")
@@ -238,7 +242,9 @@ class StagedBatch:
             cols = np.concatenate([cols, np.repeat(cols[-1:] if k else np.zeros((1, cols.shape[1]), cols.dtype),
                                                    size - k, axis=0)])
         cells_d = jax.device_put(cols, self.batched)
-        sig = (size, cols.dtype.name)
+        # a parameter set of another layout (an optional leaf set, a tuner's) needs programs of its own
+        leaves, tree = jax.tree_util.tree_flatten(params)
+        sig = (size, cols.dtype.name, tree, tuple((np.shape(x), jnp.result_type(x).name) for x in leaves))
         with self._lock:
             if sig not in self._compiled:
                 self._compiled[sig] = self._build(params, cells_d)
