@@ -86,7 +86,8 @@ def bench_walk(h, batch: int, settle: float) -> dict:
 
     from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
 
-    be = MjxWalkSweepBackend(settle=settle, chunk=batch, robot=h)
+    # the scan: the walking loop and the raw physics each one program, as measured since 2026-12-13
+    be = MjxWalkSweepBackend(settle=settle, chunk=batch, robot=h, rollout_plan="scan")
     s, d, j = np.ones(batch), np.linspace(0, 2 * np.pi, batch), np.full(batch, 10.0)
     t0 = time.perf_counter()
     be.evaluate(s, d, j)

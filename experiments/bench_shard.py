@@ -49,7 +49,7 @@ def make_runner(backend: str, settle: float, batch: int):
         return (lambda mesh: shard.shard_batch(jax.vmap(b._one, in_axes=axes), mesh, in_axes=axes)), args
     from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
 
-    b = MjxWalkSweepBackend(settle=settle, chunk=batch)
+    b = MjxWalkSweepBackend(settle=settle, chunk=batch, rollout_plan="scan")  # it shards b._one, the scan
     dtype = b.d0.qpos.dtype
     args = (b.params, *(np.asarray(a, dtype) for a in (rng.integers(0, 2, batch), dirs, rng.uniform(0, 40, batch),
                                                        np.full(batch, b.t_push))))
