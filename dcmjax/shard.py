@@ -75,6 +75,17 @@ def round_up(k: int, multiple: int) -> int:
     return -(-int(k) // int(multiple)) * int(multiple)
 
 
+def pad_rows(leaf, size: int) -> np.ndarray:
+    """``leaf`` (k, ...) as a NumPy array of ``size`` >= k rows, padded with copies of its last
+    row (zeros when k = 0): the rows a batch gains to fill every device."""
+    leaf = np.asarray(leaf)
+    k = len(leaf)
+    if size <= k:
+        return leaf
+    fill = leaf[-1:] if k else np.zeros((1,) + leaf.shape[1:], leaf.dtype)
+    return np.concatenate([leaf, np.repeat(fill, size - k, axis=0)])
+
+
 class ShardedBatch:
     """What :func:`shard_batch` returns. ``self(*args)`` gives the outputs of ``fn``
     for the real batch; :meth:`padded` also returns the padded, still sharded outputs."""
@@ -109,14 +120,7 @@ class ShardedBatch:
             raise TypeError(f"expected {len(self.in_axes)} arguments, got {len(args)}")
         k = self._batch_size(args)
         size = round_up(max(k, 1), self.n_devices)
-
-        def pad(leaf):
-            leaf = np.asarray(leaf)
-            if size > k:
-                fill = leaf[-1:] if k else np.zeros((1,) + leaf.shape[1:], leaf.dtype)
-                leaf = np.concatenate([leaf, np.repeat(fill, size - k, axis=0)])
-            return jax.device_put(leaf, self.batched)
-
+        pad = lambda leaf: jax.device_put(pad_rows(leaf, size), self.batched)
         placed = [jax.tree_util.tree_map(pad, x) if a == 0 else jax.device_put(x, self.replicated)
                   for a, x in zip(self.in_axes, args)]
         if size in self._compiled_sizes:

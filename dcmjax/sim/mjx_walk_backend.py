@@ -75,7 +75,6 @@ class MjxWalkSweepBackend:
         # program: the key of its exported programs
         key = value_digest(self.h.digest(), self.feet, self.d0, (self.n_ticks, self.duration))
         self._W = W
-        axes = (None, 0, 0, 0, 0)
         if self.rollout_plan == "staged":  # separately compiled stages, compiled side by side (dcmjax.sim.staged)
             mesh = shard.batch_mesh() if mesh is None else mesh
             physics = staged.physics_stages(self.h.mx)
@@ -83,6 +82,7 @@ class MjxWalkSweepBackend:
                 staged.StagedBatch(functools.partial(self._program, timed=timed), physics, self.n_ticks, mesh, key,
                                    "mjx-walk-staged" + ("-timed" if timed else "")) for timed in (False, True))
         else:
+            axes = (None, 0, 0, 0, 0)
             self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,
                                           name="mjx-walk")
             self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes),

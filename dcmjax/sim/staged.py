@@ -32,9 +32,15 @@ import functools
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, NamedTuple
 
+import threading
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import NamedSharding, PartitionSpec as P
+
+from ..aot import ExportedJit
+from ..shard import AXIS, pad_rows, round_up
 
 PLANS = ("scan", "staged")
 # programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
@@ -142,11 +148,6 @@ class StagedBatch:
 
     def __init__(self, program: Callable, physics: list, n_ticks: int, mesh, export_key: str | None, name: str,
                  groups=None, pack: bool = True):
-        from jax.sharding import NamedSharding, PartitionSpec as P
-
-        from ..aot import ExportedJit
-        from ..shard import AXIS
-
         self.program, self.n_ticks, self.mesh = program, int(n_ticks), mesh
         self.n_devices = int(mesh.devices.size)
         self.batched, self.replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
@@ -154,16 +155,13 @@ class StagedBatch:
         n_fns = len(self._physics) + 2
         if groups is None:  # measured per tick (module docstring): a cut between mjx's position and
             # velocity stages made a tick 2.6x slower on the GPU (reason not found), the others little
-            groups = DEFAULT_GROUPS if n_fns == 7 else (1,) * n_fns
+            groups = DEFAULT_GROUPS if n_fns == sum(DEFAULT_GROUPS) else (1,) * n_fns
         self.groups = tuple(groups)
         if sum(self.groups) != n_fns or min(self.groups) < 1:
             raise ValueError(f"groups: positive counts of consecutive stages summing to {n_fns}, got {self.groups}")
         self.pack = bool(pack)
         self._key, self._name = export_key, name
-        self._ExportedJit = ExportedJit
         self._compiled: dict = {}
-        import threading
-
         self._lock = threading.Lock()
 
     def _layouts(self, params, cells):
@@ -220,11 +218,11 @@ class StagedBatch:
         init_batch = jax.vmap(lambda p, c: init_one(p, c, None), in_axes=(None, 0))
         state = jax.eval_shape(init_batch, flat_params, cells)
         shard = (self.replicated, self.batched, self.batched)
-        jits = [(self._ExportedJit(init_batch, shard[:2], self.batched, self._key, f"{self._name}-init"),
+        jits = [(ExportedJit(init_batch, shard[:2], self.batched, self._key, f"{self._name}-init"),
                  (flat_params, cells))]
-        jits += [(self._ExportedJit(jax.vmap(stage(f), in_axes=(None, 0, 0)), shard, self.batched, self._key,
+        jits += [(ExportedJit(jax.vmap(stage(f), in_axes=(None, 0, 0)), shard, self.batched, self._key,
                                     f"{self._name}-{i}"), (flat_params, cells, state)) for i, f in enumerate(fns)]
-        jits.append((self._ExportedJit(jax.vmap(stage(lambda prog, s: prog().finish(s[1]), False), in_axes=(None, 0, 0)),
+        jits.append((ExportedJit(jax.vmap(stage(lambda prog, s: prog().finish(s[1]), False), in_axes=(None, 0, 0)),
                                        shard, self.batched, self._key, f"{self._name}-finish"),
                      (flat_params, cells, state)))
         with ThreadPoolExecutor(len(jits)) as pool:
@@ -233,14 +231,10 @@ class StagedBatch:
         return _Programs(compiled[0], compiled[1:-1], compiled[-1]), pk
 
     def __call__(self, params, *cells):
-        from ..shard import round_up
-
         cols = np.stack([np.asarray(c) for c in cells], axis=1)
         k = len(cols)
         size = round_up(max(k, 1), self.n_devices)
-        if size > k:
-            cols = np.concatenate([cols, np.repeat(cols[-1:] if k else np.zeros((1, cols.shape[1]), cols.dtype),
-                                                   size - k, axis=0)])
+        cols = pad_rows(cols, size)
         cells_d = jax.device_put(cols, self.batched)
         # a parameter set of another layout (an optional leaf set, a tuner's) needs programs of its own
         leaves, tree = jax.tree_util.tree_flatten(params)
