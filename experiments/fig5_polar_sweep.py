@@ -14,6 +14,7 @@ them (default :class:`dcmjax.TimingLimits`).
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import sys
 import time
@@ -248,12 +249,19 @@ def main(argv=None):
     extra["robot"] = robot.describe() if robot is not None else {"name": "paper"}
     timed = TimedBackend(backend)
     t_setup = time.perf_counter() - t0
-    # the LIP capturability bounds (a walking robot pushed in single support) are many small
-    # eager ops: computed in a thread while the sweep's rollouts run on the device(s)
+    # the LIP capturability bounds (a walking robot pushed in single support) are computed in a
+    # thread while the sweep's rollouts run on the device(s); where the backend says when its
+    # programs are traced (the staged MJX rollouts), after that: tracing is Python's serial
+    # work, which the bounds' own tracing and the plot's imports would slow down (the GIL)
+    traced = getattr(backend, "traced", None)
     with ThreadPoolExecutor(1) as pool:
-        bounds = pool.submit(cached_bounds, a, cfg.directions_deg(), TIMING in strategies)
+        bounds = pool.submit(after(traced, cached_bounds), a, cfg.directions_deg(), TIMING in strategies)
         pool.submit(preload_plotting)  # after the bounds, while the rollouts still run
-        res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
+        try:
+            res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra})
+        finally:  # every cell resumed (no call), or a failed one: the bounds need not wait
+            if traced is not None:
+                traced.set()
         bound, bound_timing = bounds.result()
     timing = dict(timed.summary(), setup_s=t_setup)
     doc = write_results(a.out, cfg, res, bound, {**extra, "dtype": dtype, "timing": timing},
@@ -327,6 +335,18 @@ def enable_compilation_cache():
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.25)
     except Exception:  # an older jax without the persistent cache: compile as usual
         pass
+
+
+def after(event, fn):
+    """``fn``, to run once ``event`` is set (None: at once)."""
+    if event is None:
+        return fn
+
+    @functools.wraps(fn)
+    def run(*args):
+        event.wait()
+        return fn(*args)
+    return run
 
 
 def preload_plotting():

@@ -111,7 +111,9 @@ def test_staged_walk_reads_as_the_scan(walker):
     from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
 
     staged_walker = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
+    assert not staged_walker.traced.is_set()
     scan, staged_ = walker.evaluate(*cols), staged_walker.evaluate(*cols)
+    assert staged_walker.traced.is_set()  # the CLI's bounds thread waits for it
     # a parameter set of another layout (the stepping law's own velocity mix set) gets its own programs
     base = staged_walker.params
     staged_walker.params = walker.params = base._replace(step_vel_mix=0.0)

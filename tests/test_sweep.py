@@ -380,3 +380,31 @@ def test_a_changed_params_file_is_swept_afresh_not_resumed(tmp_path):
     changed = fig5_polar_sweep.main(common)
     assert changed["config"]["timing"]["calls"] > 0 and fingerprint() != fp1
     assert changed["config"]["params"]["values"]["foot_length"] == 0.02
+
+
+def test_the_bounds_wait_for_a_backend_that_says_when_its_programs_are_traced(tmp_path, monkeypatch):
+    """A backend with a ``traced`` event (the staged MJX rollouts set it once their programs
+    are traced): the CLI computes the bounds after it, not beside the tracing; one that never
+    sets it (every cell resumed, or a failed call) does not keep the CLI waiting."""
+    import threading
+
+    from experiments import fig5_polar_sweep as F
+
+    seen, make, bounds = [], F.make_backend, F.cached_bounds
+
+    def with_event(*args):
+        backend = make(*args)
+        backend.traced = threading.Event()  # a LIP backend: never set by it
+        evaluate = backend.evaluate
+        backend.evaluate = lambda *cols: (seen.append("call"), evaluate(*cols))[1]
+        return backend
+
+    monkeypatch.setattr(F, "make_backend", with_event)
+    monkeypatch.setattr(F, "cached_bounds", lambda *args: (seen.append("bounds"), bounds(*args))[1])
+    common = ["--backend", "lip", "--directions", "2", "--max-impulse", "16", "--coarse-step", "8",
+              "--resolution", "4", "--settle", "1.0", "--no-progress", "--out", str(tmp_path)]
+    first = F.main(common)
+    assert seen[-1] == "bounds" and seen.count("call") == first["config"]["timing"]["calls"] > 0
+    seen.clear()
+    again = F.main(common)  # resumed: no call, the bounds still come
+    assert seen == ["bounds"] and again["bound_ns"] == first["bound_ns"]

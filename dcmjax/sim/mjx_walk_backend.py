@@ -21,6 +21,7 @@ that carries the step durations); the others run exactly the rollout they always
 from __future__ import annotations
 
 import functools
+import threading
 
 import jax
 import jax.numpy as jnp
@@ -78,9 +79,13 @@ class MjxWalkSweepBackend:
         if self.rollout_plan == "staged":  # separately compiled stages, compiled side by side (dcmjax.sim.staged)
             mesh = shard.batch_mesh() if mesh is None else mesh
             physics = staged.physics_stages(self.h.mx)
+            # set once the first call's programs are traced: host work beside the sweep (the CLI's
+            # bounds) waits for it instead of taking Python's time from the tracing
+            self.traced = threading.Event()
             self._run, self._run_timed = (
                 staged.StagedBatch(functools.partial(self._program, timed=timed), physics, self.n_ticks, mesh, key,
-                                   "mjx-walk-staged" + ("-timed" if timed else "")) for timed in (False, True))
+                                   "mjx-walk-staged" + ("-timed" if timed else ""), traced=self.traced)
+                for timed in (False, True))
         else:
             axes = (None, 0, 0, 0, 0)
             self._run = shard.shard_batch(jax.vmap(self._one, in_axes=axes), mesh, in_axes=axes, export_key=key,

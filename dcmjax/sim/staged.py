@@ -46,6 +46,12 @@ PLANS = ("scan", "staged")
 # programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
 # controller | kinematics | rest of position + velocity | solver + integrator + bookkeeping
 DEFAULT_GROUPS = (1, 1, 2, 3)
+# the order DEFAULT_GROUPS' tick programs are traced in: the longest to compile first, so its
+# compilation starts earliest (tracing is serial, about 1.2-2 s a program on a GPU host). Measured
+# on one H100 (2026-12-24, docs/gpu/h100_2026-12-24_b/): compilations of 6.9 / 5.8 / 4.9 / 2.8 s
+# for programs 2 / 1 / 0 / 3 (the G1's are as large in the same order: 8692 / 7865 / 6153 / 4726
+# StableHLO operations); traced in program order the last compilation ended 2 s later
+DEFAULT_TRACE_ORDER = (2, 1, 0, 3)
 
 
 def default_plan() -> str:
@@ -144,10 +150,13 @@ class StagedBatch:
     ``groups``: how many consecutive stages of [controller, *physics, bookkeeping] each
     program runs (default: the measured four programs, module docstring; one per stage for
     other physics cuts); ``pack``: pass the state as one array per dtype (False: as its
-    leaves, for the measurement only)."""
+    leaves, for the measurement only). ``traced``: an event set once the first programs are
+    traced (or their build failed), from when the build needs no more of Python's time than
+    waiting: a caller's host work (a sweep's bounds) can wait for it rather than slow the
+    serial tracing down (the GIL)."""
 
     def __init__(self, program: Callable, physics: list, n_ticks: int, mesh, export_key: str | None, name: str,
-                 groups=None, pack: bool = True):
+                 groups=None, pack: bool = True, traced: threading.Event | None = None):
         self.program, self.n_ticks, self.mesh = program, int(n_ticks), mesh
         self.n_devices = int(mesh.devices.size)
         self.batched, self.replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
@@ -160,6 +169,7 @@ class StagedBatch:
         if sum(self.groups) != n_fns or min(self.groups) < 1:
             raise ValueError(f"groups: positive counts of consecutive stages summing to {n_fns}, got {self.groups}")
         self.pack = bool(pack)
+        self.traced = threading.Event() if traced is None else traced
         self._key, self._name = export_key, name
         self._compiled: dict = {}
         self._lock = threading.Lock()
@@ -225,9 +235,19 @@ class StagedBatch:
         jits.append((ExportedJit(jax.vmap(stage(lambda prog, s: prog().finish(s[1]), False), in_axes=(None, 0, 0)),
                                        shard, self.batched, self._key, f"{self._name}-finish"),
                      (flat_params, cells, state)))
+        # init first (the others' state comes from it, and it is small), the tick's programs
+        # longest-compiling first, finish last
+        ticks = list(DEFAULT_TRACE_ORDER) if self.groups == DEFAULT_GROUPS else list(range(len(fns)))
+        order = [0] + [1 + i for i in ticks] + [len(jits) - 1]
+        futures = {}
         with ThreadPoolExecutor(len(jits)) as pool:
-            futures = [pool.submit(j.lower(*args).compile) for j, args in jits]
-            compiled = [f.result() for f in futures]
+            try:
+                for i in order:
+                    j, args = jits[i]
+                    futures[i] = pool.submit(j.lower(*args).compile)
+            finally:
+                self.traced.set()
+            compiled = [futures[i].result() for i in range(len(jits))]
         return _Programs(compiled[0], compiled[1:-1], compiled[-1]), pk
 
     def __call__(self, params, *cells):
