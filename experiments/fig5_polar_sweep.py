@@ -23,7 +23,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from experiments.robot_args import resolve
-from experiments.startup import start_device
+from experiments.startup import exit_now, start_device
 
 
 def parse(argv=None):
@@ -263,7 +263,7 @@ def main(argv=None):
             if traced is not None:
                 traced.set()
         bound, bound_timing = bounds.result()
-    timing = dict(timed.summary(), setup_s=t_setup)
+    timing = dict(timed.summary(), setup_s=t_setup, **getattr(backend, "prefix_summary", dict)())
     doc = write_results(a.out, cfg, res, bound, {**extra, "dtype": dtype, "timing": timing},
                         extra_bounds=None if bound_timing is None else {"bound_timing_ns": bound_timing})
     from dcmjax.plot import polar_plot
@@ -273,7 +273,7 @@ def main(argv=None):
                + (f", {robot.name}" if robot is not None and robot.name != "toro" else "")
                + (f"\nre-planning walk (replan {a.replan:g})" if a.replan else ""), bound_timing=bound_timing)
     wall = time.perf_counter() - t0
-    print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}); "
+    print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}{prefix_note(timing)}); "
           f"wrote {a.out}/results.json, results.csv, polar.png")
     w = max(11, *(len(s) for s in strategies))
     print(f"{'dir [deg]':>9} " + " ".join(f"{s:>{w}}" for s in strategies) + f" {'bound':>8}"
@@ -335,6 +335,14 @@ def enable_compilation_cache():
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.25)
     except Exception:  # an older jax without the persistent cache: compile as usual
         pass
+
+
+def prefix_note(timing: dict) -> str:
+    """What the kept push-free prefixes of the staged MJX rollouts saved, for the wall-time line."""
+    note = (f"; later calls started from the push-free prefix the first kept, {timing['prefix_ticks_skipped']} "
+            f"ticks skipped" if timing.get("prefix_ticks_skipped") else "")
+    return note + (f"; {timing['prefix_refused']} prefix(es) refused (rows disagreed)"
+                   if timing.get("prefix_refused") else "")
 
 
 def after(event, fn):
@@ -434,3 +442,4 @@ def backend_bound_timing(a, directions_deg):
 
 if __name__ == "__main__":
     main()
+    exit_now()  # the runtime's teardown would add 1-1.7 s on a GPU (experiments.startup)

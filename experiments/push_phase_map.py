@@ -30,9 +30,9 @@ import time
 import numpy as np
 
 from experiments.fig5_polar_sweep import (TimedBackend, build_parser, drop_unset_options, enable_compilation_cache,
-                                          make_backend, sweep_config)
+                                          make_backend, prefix_note, sweep_config)
 from experiments.robot_args import resolve
-from experiments.startup import start_device
+from experiments.startup import exit_now, start_device
 
 
 def parse(argv=None):
@@ -96,10 +96,11 @@ def main(argv=None):
     t_setup = time.perf_counter() - t0
     res = run_sweep(cfg, timed, a.out, progress, fingerprint={"backend_config": extra}, push_times=times)
     wall = time.perf_counter() - t0
-    doc = write_map(a.out, cfg, res, times, {**extra, "timing": dict(timed.summary(), setup_s=t_setup, wall_s=wall)},
-                    fig5_slice=fig5_row(times, fig5_time))
+    timing = dict(timed.summary(), setup_s=t_setup, wall_s=wall, **getattr(backend, "prefix_summary", dict)())
+    doc = write_map(a.out, cfg, res, times, {**extra, "timing": timing}, fig5_slice=fig5_row(times, fig5_time))
     draw_map(a.out, doc, a.t_ss, title=f"{a.backend.upper()}, {extra['robot']['name']}")
-    print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}); wrote {a.out}/results.json, "
+    print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}{prefix_note(timing)}); "
+          f"wrote {a.out}/results.json, "
           f"results.csv, heatmap_*.png, polar_slices.png")
     print(f"{'push [s]':>8} " + " ".join(f"{s + ' min/mean':>20}" for s in strategies))
     for k, t in enumerate(times):
@@ -201,3 +202,4 @@ def draw_map(out_dir, doc, t_ss, title=""):
 
 if __name__ == "__main__":
     main()
+    exit_now()  # the runtime's teardown would add 1-1.7 s on a GPU (experiments.startup)

@@ -103,14 +103,18 @@ def test_plan_option_is_checked_by_name():
         staged.check_plan("unrolled")
 
 
-def test_staged_walk_reads_as_the_scan(walker):
+@pytest.fixture(scope="module")
+def staged_walker():
+    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
+
+    return MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
+
+
+def test_staged_walk_reads_as_the_scan(walker, staged_walker):
     """The same cells through both plans: the same outcomes, the DCM errors, slips and
     footsteps equal to float32 rounding (the programs fuse differently); a batch of 3 is
     padded and cut back."""
     cols = (np.array([1.0, 0.0, 1.0]), np.deg2rad([0.0, 90.0, 200.0]), np.array([5.0, 30.0, 300.0]))
-    from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
-
-    staged_walker = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
     assert not staged_walker.traced.is_set()
     scan, staged_ = walker.evaluate(*cols), staged_walker.evaluate(*cols)
     assert staged_walker.traced.is_set()  # the CLI's bounds thread waits for it
@@ -121,7 +125,7 @@ def test_staged_walk_reads_as_the_scan(walker):
         mixed_scan, mixed_staged = walker.evaluate(*cols), staged_walker.evaluate(*cols)
     finally:
         staged_walker.params = walker.params = base
-    assert len(staged_walker._run._compiled) == 2
+    assert len(staged_walker._run._compiled) >= 2
     np.testing.assert_array_equal(mixed_staged["recovered"], mixed_scan["recovered"])
     np.testing.assert_allclose(mixed_staged["max_xi_error"][:2], mixed_scan["max_xi_error"][:2], rtol=1e-3, atol=1e-4)
     np.testing.assert_array_equal(staged_["recovered"], scan["recovered"])
@@ -129,6 +133,40 @@ def test_staged_walk_reads_as_the_scan(walker):
     np.testing.assert_allclose(staged_["t_fall"], scan["t_fall"], atol=0.01)
     for key in ("max_xi_error", "max_footstep_change"):
         np.testing.assert_allclose(staged_[key][:2], scan[key][:2], rtol=1e-3, atol=1e-4, err_msg=key)
+
+
+def test_later_calls_start_from_the_shared_push_free_prefix(staged_walker):
+    """Cells of one strategy walk the same ticks until the push: the first call keeps that
+    state, a later call (other directions and impulses, same parameters) starts from it and
+    reads exactly as the same call run from tick 0 (CPU: deterministic); a push time earlier
+    than the kept tick, or rows whose states differ at the claimed tick, get no snapshot."""
+    run = staged_walker._run
+    run._snapshots.clear()
+    first = (np.ones(3), np.deg2rad([0.0, 90.0, 180.0]), np.array([5.0, 20.0, 40.0]))
+    later = (np.ones(3), np.deg2rad([45.0, 270.0, 300.0]), np.array([10.0, 300.0, 25.0]))
+    staged_walker.evaluate(*first)
+    skipped = run.prefix_ticks_skipped
+    from_prefix = staged_walker.evaluate(*later)
+    k0 = int(np.floor(staged_walker.t_push / float(staged_walker.h.mj.opt.timestep))) - 1
+    assert run.prefix_ticks_skipped - skipped == k0 > 0.4 * staged_walker.n_ticks
+    run._snapshots.clear()
+    from_zero = staged_walker.evaluate(*later)
+    assert run.prefix_ticks_skipped - skipped == k0  # nothing kept: run from tick 0
+    for key in from_zero:
+        np.testing.assert_array_equal(from_prefix[key], from_zero[key], err_msg=key)
+    assert not from_zero["recovered"][1]  # 300 N s falls either way
+    # a push 0.2 s earlier than the kept tick: its own prefix, from tick 0
+    staged_walker.evaluate(*later, push_times=np.full(3, 0.05 - 0.2))
+    assert run.prefix_ticks_skipped - skipped == k0
+    # rows that differ at the claimed tick (after their pushes began) are refused, not kept
+    prefix, run.prefix = run.prefix, lambda cols: (run.n_ticks - 5, [0.0] * len(cols))
+    try:
+        run._snapshots.clear()
+        refused = run.prefix_disagreed
+        staged_walker.evaluate(*later)
+        assert run.prefix_disagreed == refused + 1 and not any(run._snapshots.values())
+    finally:
+        run.prefix = prefix
 
 
 TWO_DEVICES = textwrap.dedent("""

@@ -84,7 +84,8 @@ class MjxWalkSweepBackend:
             self.traced = threading.Event()
             self._run, self._run_timed = (
                 staged.StagedBatch(functools.partial(self._program, timed=timed), physics, self.n_ticks, mesh, key,
-                                   "mjx-walk-staged" + ("-timed" if timed else ""), traced=self.traced)
+                                   "mjx-walk-staged" + ("-timed" if timed else ""), traced=self.traced,
+                                   prefix=self._prefix)
                 for timed in (False, True))
         else:
             axes = (None, 0, 0, 0, 0)
@@ -92,6 +93,27 @@ class MjxWalkSweepBackend:
                                           name="mjx-walk")
             self._run_timed = shard.shard_batch(jax.vmap(functools.partial(self._one, timed=True), in_axes=axes),
                                                 mesh, in_axes=axes, export_key=key, name="mjx-walk-timed")
+
+    def prefix_summary(self) -> dict:
+        """What the staged plan's kept push-free prefixes saved: ``prefix_ticks_skipped``
+        (summed over rows' batches: ticks a call did not run) and ``prefix_refused`` (keys
+        whose rows disagreed at the kept tick); empty for the scan plan."""
+        if self.rollout_plan != "staged":
+            return {}
+        runs = (self._run, self._run_timed)
+        return {"prefix_ticks_skipped": sum(r.prefix_ticks_skipped for r in runs),
+                "prefix_refused": sum(r.prefix_disagreed for r in runs)}
+
+    def _prefix(self, cols):
+        """For the staged plan (:class:`dcmjax.sim.staged.StagedBatch`): cells of one strategy
+        run the same ticks until the earliest push of the call begins (the push is the only
+        other input, zero before its start; cells without one, the batch's padding among
+        them, walk unpushed throughout); one tick of margin for the float clock."""
+        pushed = cols[:, 2] > 0
+        if not pushed.any():
+            return self.n_ticks, [float(v) for v in cols[:, 0]]
+        dt = float(self.h.mj.opt.timestep)
+        return int(np.floor(np.min(cols[pushed, 3]) / dt)) - 1, [float(v) for v in cols[:, 0]]
 
     def _cell_params(self, params, strategy, direction, impulse, t_push, timed):
         """``params`` (:class:`TscParams`) of one cell: ``strategy`` v -> stepping = min(v, 1),

@@ -24,11 +24,18 @@ values differ in the last float bits (XLA fuses each program on its own): 5 of 4
 that sweep read differently from the scan's, as two runs of one program do (3-5). On a CPU the
 scan stays the default: XLA:CPU already compiles one program on both cores, and there a
 staged tick costs 3-5x the scan's (batch 4).
+
+Because the ticks run from Python, a call may start at any tick: given a ``prefix`` rule (the
+walking backend's: cells of one strategy walk alike until the earliest push), the first call
+keeps the state at the push and later calls with the same parameter values start there, as
+the LIP backend's cells branch from one push-free prefix (a Fig. 5 rollout is 1125 of its 2625
+ticks before the push).
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, NamedTuple
 
@@ -43,6 +50,9 @@ from ..aot import ExportedJit
 from ..shard import AXIS, pad_rows, round_up
 
 PLANS = ("scan", "staged")
+# a key's rows agree (:meth:`StagedBatch._capture`) to this relative / absolute tolerance: on a CPU
+# they are equal; a GPU's atomics let equal rollouts differ in the last bits, as two runs do
+PREFIX_RTOL = 1e-5
 # programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
 # controller | kinematics | rest of position + velocity | solver + integrator + bookkeeping
 DEFAULT_GROUPS = (1, 1, 2, 3)
@@ -153,10 +163,16 @@ class StagedBatch:
     leaves, for the measurement only). ``traced``: an event set once the first programs are
     traced (or their build failed), from when the build needs no more of Python's time than
     waiting: a caller's host work (a sweep's bounds) can wait for it rather than slow the
-    serial tracing down (the GIL)."""
+    serial tracing down (the GIL). ``prefix(cols) -> (k0, keys)`` (``cols``: the call's
+    (k, n) cells): rows of equal ``key`` run the same first ``k0`` ticks whatever the rest of
+    their cell (a push not begun yet). A call that starts from tick 0 keeps one row per key at
+    tick ``k0`` (where the key's rows agree: checked where it has several); a later call with the same parameter
+    values whose every key has a kept row at a tick <= its own ``k0`` starts from there (the
+    latest such tick): the push sweeps' second and later calls skip the walk up to the push
+    (about 40 % of a Fig. 5 rollout)."""
 
     def __init__(self, program: Callable, physics: list, n_ticks: int, mesh, export_key: str | None, name: str,
-                 groups=None, pack: bool = True, traced: threading.Event | None = None):
+                 groups=None, pack: bool = True, traced: threading.Event | None = None, prefix: Callable | None = None):
         self.program, self.n_ticks, self.mesh = program, int(n_ticks), mesh
         self.n_devices = int(mesh.devices.size)
         self.batched, self.replicated = NamedSharding(mesh, P(AXIS)), NamedSharding(mesh, P())
@@ -170,6 +186,8 @@ class StagedBatch:
             raise ValueError(f"groups: positive counts of consecutive stages summing to {n_fns}, got {self.groups}")
         self.pack = bool(pack)
         self.traced = threading.Event() if traced is None else traced
+        self.prefix, self._snapshots = (prefix if self.pack else None), {}
+        self.prefix_ticks_skipped = self.prefix_disagreed = 0  # what the snapshots saved, and refused
         self._key, self._name = export_key, name
         self._compiled: dict = {}
         self._lock = threading.Lock()
@@ -250,6 +268,47 @@ class StagedBatch:
             compiled = [futures[i].result() for i in range(len(jits))]
         return _Programs(compiled[0], compiled[1:-1], compiled[-1]), pk
 
+    def _start(self, progs, flat_params, flat_host, cols, cells_d):
+        """``(state, first tick, capture)``: the state to run from, at tick 0 (``init``) or at a
+        kept snapshot of the shared push-free prefix; ``capture``: ``(k0, keys, store)`` to
+        keep this call's state at tick ``k0``, or None."""
+        if self.prefix is None:
+            return progs.init(flat_params, cells_d), 0, None
+        k0, keys = self.prefix(cols)
+        k0 = min(int(k0), self.n_ticks)
+        if k0 < 1:
+            return progs.init(flat_params, cells_d), 0, None
+        store = self._snapshots.setdefault(
+            (tuple((n, a.shape) for n, a in sorted(flat_host.items())),
+             tuple(hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest() for _, a in sorted(flat_host.items()))),
+            {})
+        kept = [set(store.get(g, {})) for g in set(keys)]
+        usable = [t for t in set.intersection(*kept) if t <= k0] if kept else []
+        if not usable:
+            return progs.init(flat_params, cells_d), 0, (k0, keys, store)
+        t0 = max(usable)
+        rows = {name: np.stack([store[g][t0][name] for g in keys]) for name in store[keys[0]][t0]}
+        self.prefix_ticks_skipped += t0
+        return jax.device_put(rows, self.batched), t0, (k0, keys, store) if t0 < k0 else None
+
+    def _capture(self, state, k0, keys, store):
+        """Keep one row per key of ``state`` (at tick ``k0``) where the key's rows agree
+        (:data:`PREFIX_RTOL`): their push-free prefix did not depend on the rest of the cell
+        (a key of one row, a batch's padding, has nothing to be checked against)."""
+        host = jax.device_get(state)
+        keys = np.asarray(keys)
+        for g in set(keys.tolist()):
+            idx = np.flatnonzero(keys == g)
+            row = {name: a[idx[0]] for name, a in host.items()}
+            same = all(np.array_equal(a[idx], np.broadcast_to(row[name], a[idx].shape), equal_nan=True)
+                       if not np.issubdtype(a.dtype, np.floating) else
+                       np.allclose(a[idx], row[name], rtol=PREFIX_RTOL, atol=PREFIX_RTOL, equal_nan=True)
+                       for name, a in host.items())
+            if same:
+                store.setdefault(g, {})[k0] = {name: np.array(r) for name, r in row.items()}
+            else:
+                self.prefix_disagreed += 1
+
     def __call__(self, params, *cells):
         cols = np.stack([np.asarray(c) for c in cells], axis=1)
         k = len(cols)
@@ -263,13 +322,16 @@ class StagedBatch:
             if sig not in self._compiled:
                 self._compiled[sig] = self._build(params, cells_d)
         progs, pk = self._compiled[sig]
-        flat_params = jax.device_put(pk.pack(params, np), self.replicated)
-        state = progs.init(flat_params, cells_d)
+        flat_host = pk.pack(params, np)
+        flat_params = jax.device_put(flat_host, self.replicated)
+        state, first, capture = self._start(progs, flat_params, flat_host, cols, cells_d)
         # XLA:CPU runs every device's part of a program on one small thread pool: two programs
         # in flight whose parts meet in an all-reduce (the solver's loop over a sharded batch)
         # can each hold a thread the other needs, and wait for ever (seen on 2 cores, 2 devices)
         wait = self.n_devices > 1 and self.mesh.devices.flat[0].platform == "cpu"
-        for _ in range(self.n_ticks):
+        for tick in range(first, self.n_ticks):
+            if capture is not None and tick == capture[0]:
+                self._capture(state, *capture)
             for run in progs.tick:
                 state = run(flat_params, cells_d, state)
                 if wait:
