@@ -97,6 +97,27 @@ def test_packer_names_what_does_not_fit_its_layout():
         packer.pack({"a": np.zeros(4, np.float32)}, np)
 
 
+def test_rows_agree_within_each_leafs_scale():
+    """The prefix check: each floating leaf within rtol x its first row's largest finite
+    magnitude, non-finite entries and every integer leaf equal."""
+    tree = {"q": np.zeros(3, np.float32), "t": np.float32(0), "n": np.int32(0)}
+    pk = staged.Packer(tree)
+    one = pk.pack({"q": np.array([100.0, 1.0, -2.0], np.float32), "t": np.float32(np.inf), "n": np.int32(4)}, np)
+    rows = lambda: {k: np.repeat(v[None], 3, axis=0) for k, v in one.items()}
+    assert pk.rows_agree(rows(), 1e-3)
+    r = rows()
+    r["float32"][2, 1] += 0.05  # 5e-4 of the leaf's scale (100): agrees
+    assert pk.rows_agree(r, 1e-3)
+    r["float32"][2, 1] += 0.1  # 1.5e-3 of it: not
+    assert not pk.rows_agree(r, 1e-3)
+    r = rows()
+    r["float32"][1, 3] = 5.0  # one row's inf (a fall time) finite
+    assert not pk.rows_agree(r, 1e-3)
+    r = rows()
+    r["int32"][1, 0] = 5
+    assert not pk.rows_agree(r, 1e-3)
+
+
 def test_plan_option_is_checked_by_name():
     assert staged.check_plan(None) == ("staged" if jax.default_backend() == "gpu" else "scan")
     with pytest.raises(ValueError, match="rollout_plan"):

@@ -50,9 +50,13 @@ from ..aot import ExportedJit
 from ..shard import AXIS, pad_rows, round_up
 
 PLANS = ("scan", "staged")
-# a key's rows agree (:meth:`StagedBatch._capture`) to this relative / absolute tolerance: on a CPU
-# they are equal; a GPU's atomics let equal rollouts differ in the last bits, as two runs do
-PREFIX_RTOL = 1e-5
+# a key's rows agree (:meth:`Packer.rows_agree`) within this share of each state leaf's largest
+# magnitude. Rows of equal inputs differ with the batch around them (XLA's vectorised loops; on a
+# GPU its atomics), which 1124 ticks of walking grow: up to 2.1e-4 of a leaf's scale on this CPU
+# (batch 16), 1.7e-3 / 2.6e-3 on one H200 (batch 432, the two strategies; qacc, the solver's
+# output; qvel 4.4e-4 / 9.4e-4; docs/gpu/h200_2026-12-24_e/). A 0.5 N s push begun early would
+# move toro's root by 0.007 m/s, 1.6e-2 of qvel's scale; a real push, more
+PREFIX_RTOL = 1e-2
 # programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
 # controller | kinematics | rest of position + velocity | solver + integrator + bookkeeping
 DEFAULT_GROUPS = (1, 1, 2, 3)
@@ -137,6 +141,28 @@ class Packer:
             parts[name].append(x.reshape(-1))
         return {name: xp.concatenate(p) if p else xp.zeros(0, name) for name, p in parts.items()}
 
+    def rows_agree(self, rows: dict, rtol: float) -> bool:
+        """Whether host rows ``{dtype name: (B, n)}`` of this layout agree with their first:
+        each floating leaf within ``rtol`` x its largest finite magnitude in the first row
+        (non-finite entries equal), every other leaf equal."""
+        for name, off, shape in self.slots:
+            a = rows[name][:, off:off + int(np.prod(shape, dtype=int))]
+            if not np.issubdtype(a.dtype, np.floating):
+                if not np.array_equal(a, np.broadcast_to(a[:1], a.shape)):
+                    return False
+                continue
+            finite = np.isfinite(a[:1])
+            if not (np.array_equal(np.isfinite(a), np.broadcast_to(finite, a.shape))
+                    and np.array_equal(np.where(finite, 0, a), np.broadcast_to(np.where(finite, 0, a[:1]), a.shape),
+                                       equal_nan=True)):
+                return False
+            with np.errstate(invalid="ignore"):  # inf - inf where both rows are inf: masked
+                d = np.where(finite, a - a[:1], 0.0)
+            scale = np.max(np.abs(np.where(finite, a[:1], 0.0)), initial=0.0)
+            if np.max(np.abs(d), initial=0.0) > rtol * scale:
+                return False
+        return True
+
     def unpack(self, flat: dict):
         leaves = [flat[name][off:off + int(np.prod(shape, dtype=int))].reshape(shape) for name, off, shape in self.slots]
         return jax.tree_util.tree_unflatten(self.tree, leaves)
@@ -146,6 +172,7 @@ class _Programs(NamedTuple):
     init: Callable
     tick: list
     finish: Callable
+    state: "Packer"  # the stage state's layout
 
 
 class StagedBatch:
@@ -266,12 +293,12 @@ class StagedBatch:
             finally:
                 self.traced.set()
             compiled = [futures[i].result() for i in range(len(jits))]
-        return _Programs(compiled[0], compiled[1:-1], compiled[-1]), pk
+        return _Programs(compiled[0], compiled[1:-1], compiled[-1], sk), pk
 
     def _start(self, progs, flat_params, flat_host, cols, cells_d):
         """``(state, first tick, capture)``: the state to run from, at tick 0 (``init``) or at a
-        kept snapshot of the shared push-free prefix; ``capture``: ``(k0, keys, store)`` to
-        keep this call's state at tick ``k0``, or None."""
+        kept snapshot of the shared push-free prefix; ``capture``: ``(k0, keys, store, layout)``
+        to keep this call's state at tick ``k0``, or None."""
         if self.prefix is None:
             return progs.init(flat_params, cells_d), 0, None
         k0, keys = self.prefix(cols)
@@ -285,26 +312,22 @@ class StagedBatch:
         kept = [set(store.get(g, {})) for g in set(keys)]
         usable = [t for t in set.intersection(*kept) if t <= k0] if kept else []
         if not usable:
-            return progs.init(flat_params, cells_d), 0, (k0, keys, store)
+            return progs.init(flat_params, cells_d), 0, (k0, keys, store, progs.state)
         t0 = max(usable)
         rows = {name: np.stack([store[g][t0][name] for g in keys]) for name in store[keys[0]][t0]}
         self.prefix_ticks_skipped += t0
-        return jax.device_put(rows, self.batched), t0, (k0, keys, store) if t0 < k0 else None
+        return jax.device_put(rows, self.batched), t0, (k0, keys, store, progs.state) if t0 < k0 else None
 
-    def _capture(self, state, k0, keys, store):
+    def _capture(self, state, k0, keys, store, layout):
         """Keep one row per key of ``state`` (at tick ``k0``) where the key's rows agree
-        (:data:`PREFIX_RTOL`): their push-free prefix did not depend on the rest of the cell
-        (a key of one row, a batch's padding, has nothing to be checked against)."""
+        (:meth:`Packer.rows_agree`, :data:`PREFIX_RTOL`): their push-free prefix did not depend
+        on the rest of the cell (a key of one row has nothing to be checked against)."""
         host = jax.device_get(state)
         keys = np.asarray(keys)
         for g in set(keys.tolist()):
             idx = np.flatnonzero(keys == g)
             row = {name: a[idx[0]] for name, a in host.items()}
-            same = all(np.array_equal(a[idx], np.broadcast_to(row[name], a[idx].shape), equal_nan=True)
-                       if not np.issubdtype(a.dtype, np.floating) else
-                       np.allclose(a[idx], row[name], rtol=PREFIX_RTOL, atol=PREFIX_RTOL, equal_nan=True)
-                       for name, a in host.items())
-            if same:
+            if layout.rows_agree({name: a[idx] for name, a in host.items()}, PREFIX_RTOL):
                 store.setdefault(g, {})[k0] = {name: np.array(r) for name, r in row.items()}
             else:
                 self.prefix_disagreed += 1
