@@ -179,6 +179,17 @@ def test_later_calls_start_from_the_shared_push_free_prefix(staged_walker):
     # a push 0.2 s earlier than the kept tick: its own prefix, from tick 0
     staged_walker.evaluate(*later, push_times=np.full(3, 0.05 - 0.2))
     assert run.prefix_ticks_skipped - skipped == k0
+    # the kept prefixes of the latest parameter sets only: another set's values push the first out
+    base = staged_walker.params
+    try:
+        staged.PREFIX_PARAM_SETS, keep = 1, staged.PREFIX_PARAM_SETS
+        staged_walker.params = base._replace(kz=base.kz * 1.01)
+        staged_walker.evaluate(*first)
+        staged_walker.params = base
+        staged_walker.evaluate(*later)
+        assert run.prefix_ticks_skipped - skipped == k0 and len(run._snapshots) == 1
+    finally:
+        staged.PREFIX_PARAM_SETS, staged_walker.params = keep, base
     # rows that differ at the claimed tick (after their pushes began) are refused, not kept
     prefix, run.prefix = run.prefix, lambda cols: (run.n_ticks - 5, [0.0] * len(cols))
     try:

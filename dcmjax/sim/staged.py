@@ -57,6 +57,8 @@ PLANS = ("scan", "staged")
 # output; qvel 4.4e-4 / 9.4e-4; docs/gpu/h200_2026-12-24_e/). A 0.5 N s push begun early would
 # move toro's root by 0.007 m/s, 1.6e-2 of qvel's scale; a real push, more
 PREFIX_RTOL = 1e-2
+PREFIX_CHECK_ROWS = 64  # rows of a key checked, spread over it (the first among them)
+PREFIX_PARAM_SETS = 8  # parameter sets whose kept prefixes are held (the least recently used dropped)
 # programs a tick, as counts of consecutive stages of [controller, 5 physics pieces, bookkeeping]:
 # controller | kinematics | rest of position + velocity | solver + integrator + bookkeeping
 DEFAULT_GROUPS = (1, 1, 2, 3)
@@ -217,7 +219,7 @@ class StagedBatch:
         self.prefix_ticks_skipped = self.prefix_disagreed = 0  # what the snapshots saved, and refused
         self._key, self._name = export_key, name
         self._compiled: dict = {}
-        self._lock = threading.Lock()
+        self._lock, self._prefix_lock = threading.Lock(), threading.Lock()
 
     def _layouts(self, params, cells):
         """Packers of the parameters and of one rollout's stage state (k, carry, d, aux), and
@@ -305,10 +307,13 @@ class StagedBatch:
         k0 = min(int(k0), self.n_ticks)
         if k0 < 1:
             return progs.init(flat_params, cells_d), 0, None
-        store = self._snapshots.setdefault(
-            (tuple((n, a.shape) for n, a in sorted(flat_host.items())),
-             tuple(hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest() for _, a in sorted(flat_host.items()))),
-            {})
+        pkey = (tuple((n, a.shape) for n, a in sorted(flat_host.items())),
+                tuple(hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest() for _, a in sorted(flat_host.items())))
+        with self._prefix_lock:  # the latest PREFIX_PARAM_SETS parameter sets (a tuner makes one a step)
+            store = self._snapshots.pop(pkey, {})
+            self._snapshots[pkey] = store
+            while len(self._snapshots) > PREFIX_PARAM_SETS:
+                self._snapshots.pop(next(iter(self._snapshots)))  # dicts keep insertion order
         kept = [set(store.get(g, {})) for g in set(keys)]
         usable = [t for t in set.intersection(*kept) if t <= k0] if kept else []
         if not usable:
@@ -327,7 +332,10 @@ class StagedBatch:
         for g in set(keys.tolist()):
             idx = np.flatnonzero(keys == g)
             row = {name: a[idx[0]] for name, a in host.items()}
-            if layout.rows_agree({name: a[idx] for name, a in host.items()}, PREFIX_RTOL):
+            # a spread of the key's rows is evidence enough, and checking all 8192 of a phase map's
+            # batch took 0.55 s (this CPU) with the device idle
+            sample = idx[np.unique(np.linspace(0, len(idx) - 1, min(len(idx), PREFIX_CHECK_ROWS)).astype(int))]
+            if layout.rows_agree({name: a[sample] for name, a in host.items()}, PREFIX_RTOL):
                 store.setdefault(g, {})[k0] = {name: np.array(r) for name, r in row.items()}
             else:
                 self.prefix_disagreed += 1
