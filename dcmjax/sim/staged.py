@@ -195,10 +195,10 @@ class StagedBatch:
     serial tracing down (the GIL). ``prefix(cols) -> (k0, keys)`` (``cols``: the call's
     (k, n) cells): rows of equal ``key`` run the same first ``k0`` ticks whatever the rest of
     their cell (a push not begun yet). A call that starts from tick 0 keeps one row per key at
-    tick ``k0`` (where the key's rows agree: checked where it has several); a later call with the same parameter
-    values whose every key has a kept row at a tick <= its own ``k0`` starts from there (the
-    latest such tick): the push sweeps' second and later calls skip the walk up to the push
-    (about 40 % of a Fig. 5 rollout)."""
+    tick ``k0`` (where the key's rows agree: checked where it has several); a later call with
+    the same parameter values whose every key has a kept row at a tick <= its own ``k0``
+    starts from there (the latest such tick): the push sweeps' second and later calls skip the
+    walk up to the push (about 40 % of a Fig. 5 rollout)."""
 
     def __init__(self, program: Callable, physics: list, n_ticks: int, mesh, export_key: str | None, name: str,
                  groups=None, pack: bool = True, traced: threading.Event | None = None, prefix: Callable | None = None):
@@ -307,8 +307,8 @@ class StagedBatch:
         k0 = min(int(k0), self.n_ticks)
         if k0 < 1:
             return progs.init(flat_params, cells_d), 0, None
-        pkey = (tuple((n, a.shape) for n, a in sorted(flat_host.items())),
-                tuple(hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest() for _, a in sorted(flat_host.items())))
+        digest = lambda a: hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
+        pkey = (tuple(progs.state.slots), tuple((n, a.shape, digest(a)) for n, a in sorted(flat_host.items())))
         with self._prefix_lock:  # the latest PREFIX_PARAM_SETS parameter sets (a tuner makes one a step)
             store = self._snapshots.pop(pkey, {})
             self._snapshots[pkey] = store
