@@ -206,7 +206,11 @@ TWO_DEVICES = textwrap.dedent("""
     from dcmjax.sim.mjx_walk_backend import MjxWalkSweepBackend
     assert len(jax.local_devices()) == 2
     b = MjxWalkSweepBackend(settle=0.5, chunk=4, rollout_plan="staged")
-    out = b.evaluate(np.array([1.0, 1.0, 0.0]), np.deg2rad([0.0, 90.0, 90.0]), np.array([5.0, 300.0, 5.0]))
+    cols = (np.array([1.0, 1.0, 0.0]), np.deg2rad([0.0, 90.0, 90.0]), np.array([5.0, 300.0, 5.0]))
+    out = b.evaluate(*cols)
+    again = b.evaluate(*cols)  # from the kept prefix, its rows put back over both devices
+    assert b.prefix_summary()["prefix_ticks_skipped"] > 0, b.prefix_summary()
+    assert again["recovered"].tolist() == out["recovered"].tolist()
     print(json.dumps({k: np.asarray(v, float).tolist() for k, v in out.items()}))
 """)
 
@@ -214,7 +218,8 @@ TWO_DEVICES = textwrap.dedent("""
 def test_staged_walk_sharded_over_two_cpu_devices_finishes():
     """Sharded over two XLA:CPU devices, the staged programs meet in all-reduces (the solver's
     loop over the batch); with several programs in flight that deadlocked on 2 cores, so
-    there each program is waited for. The batch of 3 is padded to 4, 2 a device."""
+    there each program is waited for. The batch of 3 is padded to 4, 2 a device; a second
+    call starts from the kept push-free prefix."""
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_ENABLE_X64="1",
                JAX_PLATFORMS="cpu", DCMJAX_EXPORT_CACHE="", PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
     res = subprocess.run([sys.executable, "-c", TWO_DEVICES], env=env, capture_output=True, text=True, timeout=600)
