@@ -442,4 +442,4 @@ def backend_bound_timing(a, directions_deg):
 
 if __name__ == "__main__":
     main()
-    exit_now()  # the runtime's teardown would add 1-1.7 s on a GPU (experiments.startup)
+    exit_now()  # the runtime's teardown would add 0.9-1.7 s on a GPU (experiments.startup)

@@ -202,4 +202,4 @@ def draw_map(out_dir, doc, t_ss, title=""):
 
 if __name__ == "__main__":
     main()
-    exit_now()  # the runtime's teardown would add 1-1.7 s on a GPU (experiments.startup)
+    exit_now()  # the runtime's teardown would add 0.9-1.7 s on a GPU (experiments.startup)

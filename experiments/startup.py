@@ -45,7 +45,7 @@ def start_device(with_mujoco: bool, deterministic: bool = False) -> threading.Th
 def exit_now(code: int = 0) -> None:
     """End a CLI process once its results are written: flush, then ``os._exit``, skipping the
     interpreter's and the accelerator runtime's teardown. On one H100 (2026-12-24,
-    ``docs/gpu/h100_2026-12-24_c/``) a cold MJX sweep's process ran 1.0-1.7 s past its last
+    ``docs/gpu/h100_2026-12-24_c/``) a cold MJX sweep's process ran 0.9-1.7 s past its last
     line (the CPU: 0.2 s). Only for a ``__main__`` that has nothing left to do: every file is
     closed, no thread is running."""
     import sys
