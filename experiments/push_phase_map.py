@@ -100,8 +100,7 @@ def main(argv=None):
     doc = write_map(a.out, cfg, res, times, {**extra, "timing": timing}, fig5_slice=fig5_row(times, fig5_time))
     draw_map(a.out, doc, a.t_ss, title=f"{a.backend.upper()}, {extra['robot']['name']}")
     print(f"\nwall time {wall:.1f} s (set-up {t_setup:.1f} s; {timed.describe()}{prefix_note(timing)}); "
-          f"wrote {a.out}/results.json, "
-          f"results.csv, heatmap_*.png, polar_slices.png")
+          f"wrote {a.out}/results.json, results.csv, heatmap_*.png, polar_slices.png")
     print(f"{'push [s]':>8} " + " ".join(f"{s + ' min/mean':>20}" for s in strategies))
     for k, t in enumerate(times):
         row = " ".join(f"{min(doc['max_push_ns'][s][k]):9.0f} /{np.mean(doc['max_push_ns'][s][k]):9.1f}"

@@ -109,11 +109,10 @@ class MjxWalkSweepBackend:
         run the same ticks until the earliest push of the call begins (the push is the only
         other input, zero before its start; cells without one, the batch's padding among
         them, walk unpushed throughout); one tick of margin for the float clock."""
-        pushed = cols[:, 2] > 0
+        pushed, keys = cols[:, 2] > 0, [float(v) for v in cols[:, 0]]
         if not pushed.any():
-            return self.n_ticks, [float(v) for v in cols[:, 0]]
-        dt = float(self.h.mj.opt.timestep)
-        return int(np.floor(np.min(cols[pushed, 3]) / dt)) - 1, [float(v) for v in cols[:, 0]]
+            return self.n_ticks, keys
+        return int(np.floor(np.min(cols[pushed, 3]) / float(self.h.mj.opt.timestep))) - 1, keys
 
     def _cell_params(self, params, strategy, direction, impulse, t_push, timed):
         """``params`` (:class:`TscParams`) of one cell: ``strategy`` v -> stepping = min(v, 1),
