@@ -141,7 +141,11 @@ def minkowski_sum_xy(ax, ay, bx, by):
     k = na + nb
     ex = jnp.concatenate([_roll1(ax) - ax, _roll1(bx) - bx])
     ey = jnp.concatenate([_roll1(ay) - ay, _roll1(by) - by])
-    zero = ex * ex + ey * ey == 0  # zero-length edges sort last
+    # zero-length edges sort last; a repeated vertex of a scaled polygon can come out of an
+    # FMA as a residue of ~1 ulp in any direction, which ranked among the real edges broke
+    # the merge (jit only): edges that short count as zero length, as in _nearest_xy
+    ee = ex * ex + ey * ey
+    zero = ee <= (64.0 * jnp.finfo(ee.dtype).eps) ** 2 * jnp.max(ee)
     key = jax.lax.stop_gradient(jnp.where(zero, 8.0, pseudo_angle(ex, ey)))
     sax, say = _at_first_min(key[:na], ax, ay)
     sbx, sby = _at_first_min(key[na:], bx, by)

@@ -111,3 +111,23 @@ def test_foot_representations_agree():
         np.testing.assert_allclose((np.asarray(other.vertices) @ u.T).max(0), (np.asarray(rect.vertices) @ u.T).max(0), atol=1e-12)
     hexagon = d.FootShape.from_vertices([[0.1, 0], [0.05, 0.04], [-0.05, 0.04], [-0.1, 0], [-0.05, -0.04], [0.05, -0.04]])
     assert hexagon.vertices.shape == (6, 2) and polygon.area_np(hexagon.vertices) > 0
+
+
+def test_minkowski_sum_of_a_scaled_foot_with_a_repeated_vertex_under_jit():
+    """A repeated vertex scaled by c != 1 leaves an edge of an FMA residue (about 1 ulp, any
+    direction) in the compiled sum; it must count as zero length, not be ranked among the
+    real edges (it had broken the merge: a vertex out of order, points inside projected)."""
+    f = np.array([[-0.04, -0.03], [0.08, -0.02], [0.08, -0.02], [-0.03, 0.05]])
+    hull = polygon.convex_hull(f)
+
+    def summed(v, c1, c2):
+        return polygon.minkowski_sum_xy(c1 * v[:, 0], c1 * v[:, 1], c2 * v[:, 0], c2 * v[:, 1])
+
+    for c1, c2 in ((0.0, 1.25), (0.5, 1.25), (1.3, 0.7)):
+        x, y = jax.jit(summed)(f, c1, c2)
+        m = np.stack([x, y], axis=1)
+        u = _dirs()
+        np.testing.assert_allclose((m @ u.T).max(axis=0), (c1 + c2) * (hull @ u.T).max(axis=0), atol=1e-12)
+        e = np.roll(m, -1, axis=0) - m
+        assert np.all(e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1) >= -1e-15)  # convex, CCW
+        assert bool(polygon.project_xy(x, y, 0.0, 0.0)[2])
