@@ -187,8 +187,12 @@ def phase_at(gait: Gait, n: int, t) -> Phase:
     t = jnp.asarray(t)
     t_step = gait.t_step
     tau = t - gait.t_start
-    # steps completed: the number of boundaries j * T_step passed
-    k = jnp.sum(tau >= jnp.arange(1, n) * t_step).astype(t_step.dtype)
+    # steps completed: the number of boundaries j * T_step (j = 1 .. n-1) passed, as a count
+    # of comparisons with the rounded products would give it; from the quotient, moved by one
+    # against those products (boundaries are many roundings apart). No reduction: XLA:CPU
+    # compiles one to a kernel of its own, and one solve is mostly such kernels (issue 13).
+    k = jnp.clip(jnp.floor(tau / t_step), 0.0, n - 1.0)
+    k = k + ((k < n - 1) & (tau >= (k + 1.0) * t_step)) - ((k > 0) & (tau < k * t_step))
     in_walk = (tau >= 0) & (k < n - 1)
     k = jnp.clip(k, 0, n - 2)
     # Round k * T_step on its own and decide the kind once: XLA may contract

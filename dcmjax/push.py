@@ -26,13 +26,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import polygon
+from . import ankle_fast, polygon
 from ._validate import (
     check_finite,
     check_nonnegative,
     check_positive,
     check_shape,
     checked_jit,
+    concrete,
     validate_once,
 )
 from .dcm import (
@@ -232,11 +233,36 @@ def step_adjustment(plan: DcmPlan, gait: Gait, foot: FootShape, t, xi) -> StepAd
     with a fixed gait and foot, :func:`make_step_adjustment` checks them once and returns
     a jitted function without per-call checks.
     """
+    terms, xi_error = _terms_and_error(plan, gait, t, xi)
+    return adjustment_from_error(terms, foot, xi_error)
+
+
+def _terms_and_error(plan: DcmPlan, gait: Gait, t, xi):
+    """The ankle terms at time t and the DCM error xi~ (2,) of eq. (11)."""
     n = plan.footsteps.shape[0] - 1
     ph = phase_at(gait, n, t)
     ref = dcm_from_phase(plan, gait, ph)
-    xi = jnp.asarray(xi)
-    return adjustment_from_error(ankle_terms(plan.footsteps, gait, ph), foot, xi[:2] - ref.xi[:2])
+    return ankle_terms(plan.footsteps, gait, ph), jnp.asarray(xi)[:2] - ref.xi[:2]
+
+
+def _fast_adjustment(plan: DcmPlan, gait: Gait, tables: ankle_fast.SumTables, t, xi) -> StepAdjustment:
+    """:func:`step_adjustment` for the constant foot of ``tables`` (see :mod:`dcmjax.ankle_fast`).
+
+    The ankle terms and the DCM error are computed in one fused kernel and handed on as one
+    vector (an optimisation barrier): XLA:CPU would otherwise recompute the cheap scalars in
+    each consumer and make a kernel of each shared expensive one, and both, kernels and the
+    flops of its cost model, count against one call's latency (issue 13).
+    """
+    terms, err = _terms_and_error(plan, gait, t, xi)
+    dt = err.dtype
+    packed = jax.lax.optimization_barrier(jnp.stack([
+        err[0], err[1], terms.c_cur, terms.c_next, terms.yaw_cur, terms.yaw_next, terms.f_step,
+        terms.index.astype(dt)]).astype(dt))
+    err, f_step, index = packed[:2], packed[6], packed[7].astype(jnp.int32)
+    ax, ay, _ = ankle_fast.project_on_sum(tables, *packed[2:6], err[0], err[1])
+    err_ankle = jnp.stack([ax, ay])
+    err_step = err - err_ankle
+    return StepAdjustment(index, jnp.where(index >= 0, err_step / f_step, 0.0), f_step, err, err_ankle, err_step)
 
 
 def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = None):
@@ -252,6 +278,14 @@ def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = Non
     costs about a microsecond. Batch with ``jax.vmap(fn, in_axes=(None, 0, 0))``; for
     sweeps over the gait or the foot use ``step_adjustment.raw`` (they stay traced there).
 
+    With a concrete foot the ankle set is not merged edge by edge as in
+    :func:`step_adjustment`: its merge order is tabulated once here over the feet's relative
+    yaw and the projection runs over all edges in one reduction (:mod:`dcmjax.ankle_fast`),
+    which XLA:CPU compiles, for a rectangular foot and ``("index", "dp")``, to 8 kernels
+    and 949 flops by its cost model (the general solve: 32 kernels, 3300 flops), under the
+    1000 below which it runs a program on the calling thread (all six fields: 13 kernels,
+    1200 flops; a hexagonal foot: 8, 1187). A traced foot takes the general merge.
+
     The results equal ``step_adjustment(plan, gait, foot, t, xi)`` to rounding (XLA may
     fold the constant part with other roundings than its compiled kernels).
     """
@@ -265,8 +299,14 @@ def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = Non
     # retrace); Python scalars stay weakly typed, as in step_adjustment.raw
     gait, foot = jax.tree_util.tree_map(lambda x: jnp.asarray(x) if isinstance(x, np.ndarray) else x, (gait, foot))
 
+    vertices = concrete(foot.vertices)
+    tables = None if vertices is None else ankle_fast.sum_tables(vertices)
+
     def run(plan, t, xi):
-        adj = step_adjustment.raw(plan, gait, foot, t, xi)
+        if tables is None:  # a traced foot: the general merge
+            adj = step_adjustment.raw(plan, gait, foot, t, xi)
+        else:
+            adj = _fast_adjustment(plan, gait, tables, t, xi)
         return adj if fields is None else tuple(getattr(adj, f) for f in fields)
 
     return jax.jit(run)

@@ -155,15 +155,19 @@ def print_solve(r: dict) -> None:
             print(f"    (fast - floor S2) / (kernels - 1) = {per_kernel:.2f} us per kernel: the goal leaves room for "
                   f"about {room:.0f} kernels ({rr['n_calls']} timed calls each, interleaved)")
     fl = r["flops"]
+    inline = fl["fast"] < 1000
     print("  what bounds one call: (1) with async dispatch, XLA's CPU client runs a program inline only when its")
-    print(f"  cost model counts < 1000 flops (the floors: {fl['floor_fast']:.0f}); the solve counts {fl['fast']:.0f} "
-          f"(baseline {fl['old_jit']:.0f}), so it runs on a")
-    print("  worker thread: a hand-off each way, which on this 2-core VM costs tens to hundreds of microseconds")
-    print("  depending on what the other core is doing (busy or asleep). Synchronous dispatch")
-    print("  (jax.config.update('jax_cpu_enable_async_dispatch', False) before the first computation) runs it")
-    print("  inline. (2) XLA:CPU runs each kernel of the compiled program as a thunk of its own (the per-kernel")
-    print("  cost above): the fast path compiles to the number of kernels shown, where the goal leaves room for")
-    print("  the number printed.")
+    print(f"  cost model counts < 1000 flops (the floors: {fl['floor_fast']:.0f}); the fast path counts {fl['fast']:.0f} "
+          f"(the general solve {fl['new_jit']:.0f}, baseline {fl['old_jit']:.0f}), so "
+          + ("it runs inline on the calling thread." if inline else "it runs on a worker thread:"))
+    if not inline:
+        print("  a hand-off each way, which on this 2-core VM costs tens to hundreds of microseconds depending on")
+        print("  what the other core is doing. Synchronous dispatch (jax.config.update(")
+        print("  'jax_cpu_enable_async_dispatch', False) before the first computation) runs it inline.")
+    print("  (2) XLA:CPU runs each kernel of the compiled program as a thunk of its own (the per-kernel cost")
+    print("  above): the fast path compiles to the number of kernels shown, where the goal leaves room for the")
+    print("  number printed. The fast path tabulates the ankle set's merge for the constant foot")
+    print("  (dcmjax.ankle_fast); the general solve merges the edges by rank for any traced foot.")
 
     print(f"  batched: one jit(vmap) over (t, xi), plan/gait/foot shared (lax.map over chunks of {ARGS.chunk} "
           f"above that); best of interleaved rounds")
@@ -179,6 +183,8 @@ def print_solve(r: dict) -> None:
         print(f"    {c:>9d} {fmt_rate(vo):>11s} {fmt_rate(vn):>11s} {vn / vo:>7.2f}x {1e9 / vn:>9.0f}")
     for bsz, n_dev, v in r.get("sharded", []):
         print(f"  batch {bsz} sharded over {n_dev} devices (dcmjax.shard): {fmt_rate(v)} solves/s")
+    for bsz, n_dev, v in r.get("sharded_fast", []):
+        print(f"  batch {bsz} sharded over {n_dev} devices, the fast path (make_step_adjustment): {fmt_rate(v)} solves/s")
     best = best_solves_per_s(r)
     print(f"  best: {fmt_rate(best)} solves/s; goal 1e7 on {os.cpu_count()} cores: "
           f"{'MET' if best >= GOAL_SOLVES_PER_S else 'NOT met'} ({best / GOAL_SOLVES_PER_S:.2g}x of it)")
@@ -224,9 +230,10 @@ def fmt_rate(x):
 
 
 def best_solves_per_s(solve: dict) -> float:
-    """The best batched rate of section 1: one jit(vmap), chunked calls, or sharded."""
+    """The best batched rate of section 1: one jit(vmap), chunked calls, or sharded (the
+    general solve or the fast path)."""
     rates = [row["per_s_new"] for row in solve["batched"]] + [v for _, _, v in solve["chunk_sweep"]]
-    return max(rates + [v for _, _, v in solve.get("sharded", [])])
+    return max(rates + [v for key in ("sharded", "sharded_fast") for _, _, v in solve.get(key, [])])
 
 
 def main():

@@ -152,18 +152,21 @@ def measure_solve(quick: bool, chunk: int, sync_child: bool, x64: bool) -> dict:
 
     # the same solves over every local device (dcmjax.shard; on a CPU the experiments split
     # the host into one device per core, see experiments/__init__): a slice per device
-    res["sharded"] = []
+    res["sharded"], res["sharded_fast"] = [], []
     n_dev = jax.local_device_count()
     if n_dev > 1:
         from dcmjax import shard
 
-        fn = shard.shard_batch(jax.vmap(one["new"]), in_axes=(0, 0))
-        for bsz in [shard.round_up(b, n_dev) for b in ([10_000] if quick else [10_000, 100_000])]:
-            tb, xib = solve_batch(jax.random.fold_in(key, bsz), plan, gait, bsz)
-            args = [jax.device_put(x, fn.batched) for x in (tb, xib)]
-            first_call(fn.jitted, *args)
-            best = min(wall(fn.jitted, args, min_time, min_reps)[0] for _ in range(rounds))
-            res["sharded"].append((bsz, n_dev, bsz / best))
+        fast = make_step_adjustment(gait, foot, ("index", "dp"))
+        paths = {"general": jax.vmap(one["new"]), "fast": jax.vmap(lambda t, xi: fast(plan, t, xi))}
+        for name, f in paths.items():
+            fn = shard.shard_batch(f, in_axes=(0, 0))
+            for bsz in [shard.round_up(b, n_dev) for b in ([10_000] if quick else [10_000, 100_000])]:
+                tb, xib = solve_batch(jax.random.fold_in(key, bsz), plan, gait, bsz)
+                args = [jax.device_put(x, fn.batched) for x in (tb, xib)]
+                first_call(fn.jitted, *args)
+                best = min(wall(fn.jitted, args, min_time, min_reps)[0] for _ in range(rounds))
+                res["sharded" if name == "general" else "sharded_fast"].append((bsz, n_dev, bsz / best))
 
     # what the batched program does per solve: XLA's cost model and its kernel count
     cb = 4096
