@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import ankle_fast, polygon
+from ._select import select_first
 from ._validate import (
     check_finite,
     check_nonnegative,
@@ -137,13 +138,13 @@ def assemble_terms(kind, i, n, yaw, c_start, c_ss, a_ds, c_ds_next, f_ss, f_ds, 
     is_ss, is_ds = kind == SINGLE, kind == DOUBLE
     ds_active = is_ds & (i + 2 <= n)
     one = jnp.ones_like(like)
-    c_cur = jnp.select([kind == START, is_ss, is_ds], [c_start * one, c_ss, a_ds], one)
+    c_cur = select_first([kind == START, is_ss, is_ds], [c_start * one, c_ss, a_ds], one)
     c_next = jnp.where(is_ds, c_ds_next, 0.0 * one)
-    i_cur = jnp.select([kind == START, is_ss | is_ds], [1, i], n)
+    i_cur = select_first([kind == START, is_ss | is_ds], [1, i], n)
     yaw_cur, yaw_next = yaw[i_cur], yaw[jnp.minimum(i + 1, n)]
-    f_step = jnp.select([is_ss, ds_active], [f_ss, f_ds], one)
-    index = jnp.select([is_ss, ds_active], [i + 1, i + 2], -1)
-    stance = jnp.select([is_ss, ds_active], [i, i + 1], -1)
+    f_step = select_first([is_ss, ds_active], [f_ss, f_ds], one)
+    index = select_first([is_ss, ds_active], [i + 1, i + 2], -1)
+    stance = select_first([is_ss, ds_active], [i, i + 1], -1)
     return AnkleTerms(c_cur, c_next, yaw_cur, yaw_next, f_step, index.astype(jnp.int32), stance.astype(jnp.int32))
 
 
@@ -282,9 +283,9 @@ def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = Non
     :func:`step_adjustment`: its merge order is tabulated once here over the feet's relative
     yaw and the projection runs over all edges in one reduction (:mod:`dcmjax.ankle_fast`),
     which XLA:CPU compiles, for a rectangular foot and ``("index", "dp")``, to 8 kernels
-    and 949 flops by its cost model (the general solve: 32 kernels, 3300 flops), under the
+    and 843 flops by its cost model (the general solve: about 50 kernels, 3400 flops), under the
     1000 below which it runs a program on the calling thread (all six fields: 13 kernels,
-    1200 flops; a hexagonal foot: 8, 1187). A traced foot takes the general merge.
+    1095 flops; a hexagonal foot: 8, 1081). A traced foot takes the general merge.
 
     The results equal ``step_adjustment(plan, gait, foot, t, xi)`` to rounding (XLA may
     fold the constant part with other roundings than its compiled kernels).

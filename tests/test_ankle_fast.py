@@ -145,3 +145,15 @@ def test_phase_step_count_is_the_count_of_boundaries_passed(t_ss, t_ds, t_start,
         ph = phase_at(gait, n, t)
         expect = 0 if tau < 0 else (int(count) + 1 if in_walk else n)
         assert int(ph.step) == expect
+
+
+def test_select_first_is_jnp_select():
+    from dcmjax._select import select_first
+
+    x = jnp.linspace(-2, 2, 41)
+    conds = [x < -1, x < 0.5, x > 1.5]
+    choices = [x * 2, -x, jnp.full_like(x, 7.0)]
+    np.testing.assert_array_equal(select_first(conds, choices, 3.0), jnp.select(conds, choices, 3.0))
+    np.testing.assert_array_equal(select_first([x > 0], [1], -1), jnp.select([x > 0], [1], -1))
+    with pytest.raises(ValueError, match="select_first"):
+        select_first(conds, choices[:2], 0.0)
