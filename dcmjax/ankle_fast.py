@@ -18,8 +18,8 @@ edge normals, so it is tabulated here once per interval of delta:
 
 All lanes are computed as one vector and reduced in one pass (the nearest point and the
 inside test together), which XLA:CPU compiles to a handful of kernels under 1000 flops
-(its cost model's bar for running a program inline on the calling thread); the general
-path compiles to 32. Same results as ``polygon.project_xy`` on ``polygon.minkowski_sum_xy``
+(its cost model's bar for running a program inline on the calling thread); the solve with
+the general merge compiled to 32. Same results as ``polygon.project_xy`` on ``polygon.minkowski_sum_xy``
 up to rounding; work is done in A's frame.
 """
 
