@@ -210,11 +210,15 @@ class StepAdjustment(NamedTuple):
 def adjustment_from_error(terms: AnkleTerms, foot: FootShape, xi_error):
     """Eqs. (11), (12), (22): project the DCM error onto the ankle set, scale the rest."""
     ax, ay, _ = polygon.project_xy(*ankle_polygon_xy(terms, foot), xi_error[0], xi_error[1])
+    return _split_error(terms.index, terms.f_step, xi_error, ax, ay)
+
+
+def _split_error(index, f_step, xi_error, ax, ay) -> StepAdjustment:
+    """Eqs. (11), (22) from the error's projection (ax, ay) onto the ankle set."""
     err_ankle = jnp.stack([ax, ay])
     err_step = xi_error - err_ankle
-    active = terms.index >= 0
-    dp = jnp.where(active, err_step / terms.f_step, 0.0)
-    return StepAdjustment(terms.index, dp, terms.f_step, xi_error, err_ankle, err_step)
+    dp = jnp.where(index >= 0, err_step / f_step, 0.0)
+    return StepAdjustment(index, dp, f_step, xi_error, err_ankle, err_step)
 
 
 def _check_adjustment(plan, gait, foot, t, xi):
@@ -261,9 +265,7 @@ def _fast_adjustment(plan: DcmPlan, gait: Gait, tables: ankle_fast.SumTables, t,
         terms.index.astype(dt)]).astype(dt))
     err, f_step, index = packed[:2], packed[6], packed[7].astype(jnp.int32)
     ax, ay, _ = ankle_fast.project_on_sum(tables, *packed[2:6], err[0], err[1])
-    err_ankle = jnp.stack([ax, ay])
-    err_step = err - err_ankle
-    return StepAdjustment(index, jnp.where(index >= 0, err_step / f_step, 0.0), f_step, err, err_ankle, err_step)
+    return _split_error(index, f_step, err, ax, ay)
 
 
 def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = None):
