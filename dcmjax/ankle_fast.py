@@ -16,10 +16,9 @@ edge normals, so it is tabulated here once per interval of delta:
 - a point is inside the sum iff it lies inside every lane's half-plane; outside, its
   projection is the nearest point over the lanes' segments.
 
-All lanes are computed as one vector and reduced in one pass (the nearest point and the
-inside test together), which XLA:CPU compiles to a handful of kernels under 1000 flops
-(its cost model's bar for running a program inline on the calling thread); the solve with
-the general merge compiled to 32. Same results as ``polygon.project_xy`` on ``polygon.minkowski_sum_xy``
+All lanes are computed as one vector and then walked in one pass (the nearest point and
+the inside test together) as a chain of ``where``: XLA:CPU runs a reduction op at about
+2 us even over 8 lanes, and a chain of scalar kernels in a fraction of that. Same results as ``polygon.project_xy`` on ``polygon.minkowski_sum_xy``
 up to rounding; work is done in A's frame.
 """
 
@@ -113,20 +112,26 @@ def sum_frame(tables: SumTables, c_cur, c_next, yaw_cur, yaw_next) -> SumFrame:
 
 
 def _nearest_reduce(d2, qx, qy, outside):
-    def combine(a, b):
-        take = b[0] < a[0]
-        return (jnp.where(take, b[0], a[0]), jnp.where(take, b[1], a[1]), jnp.where(take, b[2], a[2]), a[3] | b[3])
-
-    init = (jnp.asarray(jnp.inf, d2.dtype), jnp.asarray(0, qx.dtype), jnp.asarray(0, qy.dtype), jnp.asarray(False))
-    return jax.lax.reduce((d2, qx, qy, outside), init, combine, (0,))[1:]
+    # a chain of where over the lanes, not lax.reduce: XLA:CPU runs a reduction, even a
+    # fused one over 8 lanes, at about 2 us, where the chain's scalar kernels cost a few
+    # tenths each (issue 13: the fast solve 23.8 -> 18.4 us against a 14.2 us floor)
+    # from +inf, as a reduction would start: a lane whose d2 is NaN (a scale so small that
+    # its squared edge underflows) is never taken
+    best, bx, by, out = jnp.asarray(jnp.inf, d2.dtype), jnp.zeros((), qx.dtype), jnp.zeros((), qy.dtype), False
+    for k in range(d2.shape[0]):
+        take = d2[k] < best  # strict: the first of equal distances stays
+        best = jnp.where(take, d2[k], best)
+        bx, by = jnp.where(take, qx[k], bx), jnp.where(take, qy[k], by)
+        out = out | outside[k]
+    return bx, by, out
 
 
 @jax.custom_jvp
 def nearest_on_lanes(d2, qx, qy, outside):
-    """``(qx[k], qy[k], any(outside))`` for k the lane of the smallest ``d2`` (each (L,)),
-    as one variadic reduction: one kernel, where ``argmin``, the two gathers and ``any``
-    are four. Of equal ``d2`` any lane may be taken (the callers' equal distances are
-    equal points). Differentiable in ``qx``, ``qy`` (the lane is piecewise constant)."""
+    """``(qx[k], qy[k], any(outside))`` for k the first lane of the smallest ``d2`` (each
+    (L,), L >= 1), as one pass over the lanes without a reduction op (see
+    ``_nearest_reduce``). Differentiable in ``qx``, ``qy`` (the lane is piecewise
+    constant)."""
     return _nearest_reduce(d2, qx, qy, outside)
 
 

@@ -35,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._select import select_first
 from ._validate import check_finite, check_shape, checked_jit, validate_once
 from .gait import Gait
 
@@ -203,7 +204,7 @@ def phase_at(gait: Gait, n: int, t) -> Phase:
     kind = jnp.where(tau < 0, START, jnp.where(in_walk, jnp.where(loc >= gait.t_ss, DOUBLE, SINGLE), STOP))
     kind, loc = jax.lax.optimization_barrier((kind.astype(jnp.int32), loc))
     step = jnp.where(tau < 0, 0, jnp.where(in_walk, k.astype(jnp.int32) + 1, n))
-    local = jnp.select(
+    local = select_first(
         [kind == START, kind == SINGLE, kind == DOUBLE],
         [jnp.maximum(t, 0.0), loc, jnp.maximum(loc - gait.t_ss, 0.0)],
         jnp.maximum(tau - (n - 1) * t_step, 0.0),
@@ -279,8 +280,8 @@ def dcm_from_boundaries(bd: PhaseBoundaries, gait: Gait, ph: Phase) -> DcmState:
     xi_st, xid_st, v_st = _hermite_start(bd, gait, ph.local_time)
 
     kind = ph.kind
-    xi = jnp.select([kind == START, kind == SINGLE, kind == DOUBLE], [xi_st, xi_ss, xi_ds], bd.w_end)
-    vrp = jnp.select([kind == START, kind == SINGLE, kind == DOUBLE], [v_st, bd.w_i, v_ds], bd.w_end)
+    xi = select_first([kind == START, kind == SINGLE, kind == DOUBLE], [xi_st, xi_ss, xi_ds], bd.w_end)
+    vrp = select_first([kind == START, kind == SINGLE, kind == DOUBLE], [v_st, bd.w_i, v_ds], bd.w_end)
     # eq. (1); in the start phase the VRP is defined from xi_dot, so take xi_dot directly
     xi_dot = jnp.where(kind == START, xid_st, (xi - vrp) / b)
     return DcmState(xi, xi_dot, vrp, ph.step, kind != SINGLE, ph.local_time, kind)

@@ -253,10 +253,9 @@ def _terms_and_error(plan: DcmPlan, gait: Gait, t, xi):
 def _fast_adjustment(plan: DcmPlan, gait: Gait, tables: ankle_fast.SumTables, t, xi) -> StepAdjustment:
     """:func:`step_adjustment` for the constant foot of ``tables`` (see :mod:`dcmjax.ankle_fast`).
 
-    The ankle terms and the DCM error are computed in one fused kernel and handed on as one
-    vector (an optimisation barrier): XLA:CPU would otherwise recompute the cheap scalars in
-    each consumer and make a kernel of each shared expensive one, and both, kernels and the
-    flops of its cost model, count against one call's latency (issue 13).
+    The ankle terms and the DCM error are handed on as one vector (an optimisation barrier):
+    XLA:CPU would otherwise recompute them in each consumer of the projection and make a
+    kernel of each shared expensive one (issue 13: 22 kernels and 1.8 us more without it).
     """
     terms, err = _terms_and_error(plan, gait, t, xi)
     dt = err.dtype
@@ -283,11 +282,10 @@ def make_step_adjustment(gait: Gait, foot: FootShape, fields: tuple | None = Non
 
     With a concrete foot the ankle set is not merged edge by edge as in
     :func:`step_adjustment`: its merge order is tabulated once here over the feet's relative
-    yaw and the projection runs over all edges in one reduction (:mod:`dcmjax.ankle_fast`),
-    which XLA:CPU compiles, for a rectangular foot and ``("index", "dp")``, to 8 kernels
-    and 843 flops by its cost model (the general solve: about 50 kernels, 3400 flops), under the
-    1000 below which it runs a program on the calling thread (all six fields: 13 kernels,
-    1095 flops; a hexagonal foot: 8, 1081). A traced foot takes the general merge.
+    yaw and the projection walks all edges in one pass (:mod:`dcmjax.ankle_fast`). No
+    reduction op is left (XLA:CPU runs one at several times a small kernel's cost): for a
+    rectangular foot and ``("index", "dp")`` it compiles to 16 small kernels (the general
+    solve: about 50 with 6 reductions). A traced foot takes the general merge.
 
     The results equal ``step_adjustment(plan, gait, foot, t, xi)`` to rounding (XLA may
     fold the constant part with other roundings than its compiled kernels).

@@ -80,6 +80,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._select import select_first
 from ._validate import check_nonnegative, check_positive, check_shape, checked_jit
 from .dcm import (
     DOUBLE,
@@ -176,7 +177,7 @@ def phase_at_timed(gait: Gait, t_ss_steps, t) -> Phase:
     kind = jnp.where(tau < 0, START, jnp.where(in_walk, jnp.where(loc >= t_k, DOUBLE, SINGLE), STOP))
     kind, loc = jax.lax.optimization_barrier((kind.astype(jnp.int32), loc))
     step = jnp.where(tau < 0, 0, jnp.where(in_walk, ki + 1, n))
-    local = jnp.select(
+    local = select_first(
         [kind == START, kind == SINGLE, kind == DOUBLE],
         [jnp.maximum(t, 0.0), loc, jnp.maximum(loc - t_k, 0.0)],
         jnp.maximum(tau - ((n - 1) * t_step + c[n - 1]), 0.0),

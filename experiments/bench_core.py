@@ -121,6 +121,7 @@ def print_solve(r: dict) -> None:
         ("floor F: (plan, gait, foot, t, xi) -> t + 1 (12 arrays in)", "floor_full", None),
         ("floor S: (plan, t, xi) -> t + 1 (6 arrays in)", "floor_fast", None),
         ("floor S2: (plan, t, xi) -> 2 arrays (the fast path's signature)", "floor_fast_out", None),
+        ("floor R: floor S2 plus one reduction (min over 8 lanes)", "floor_reduce", None),
         ("baseline jit(step_adjustment.raw) (12 in / 6 out)", "old_jit", "floor_full"),
         ("baseline step_adjustment, checked", "old_checked", "floor_full"),
         ("new step_adjustment.jitted (12 in / 6 out)", "new_jit", "floor_full"),
@@ -154,20 +155,19 @@ def print_solve(r: dict) -> None:
         else:
             print(f"    (fast - floor S2) / (kernels - 1) = {per_kernel:.2f} us per kernel: the goal leaves room for "
                   f"about {room:.0f} kernels ({rr['n_calls']} timed calls each, interleaved)")
-    fl = r["flops"]
-    inline = fl["fast"] < 1000
-    print("  what bounds one call: (1) with async dispatch, XLA's CPU client runs a program inline only when its")
-    print(f"  cost model counts < 1000 flops (the floors: {fl['floor_fast']:.0f}); the fast path counts {fl['fast']:.0f} "
-          f"(the general solve {fl['new_jit']:.0f}, baseline {fl['old_jit']:.0f}), so "
-          + ("it runs inline on the calling thread." if inline else "it runs on a worker thread:"))
-    if not inline:
-        print("  a hand-off each way, which on this 2-core VM costs tens to hundreds of microseconds depending on")
-        print("  what the other core is doing. Synchronous dispatch (jax.config.update(")
-        print("  'jax_cpu_enable_async_dispatch', False) before the first computation) runs it inline.")
-    print("  (2) XLA:CPU runs each kernel of the compiled program as a thunk of its own (the per-kernel cost")
-    print("  above): the fast path compiles to the number of kernels shown, where the goal leaves room for the")
-    print("  number printed. The fast path tabulates the ankle set's merge for the constant foot")
-    print("  (dcmjax.ankle_fast); the general solve merges the edges by rank for any traced foot.")
+    fl, red = r["flops"], r.get("reductions", {})
+    lt = r["latency_us"]
+    reduce_us = lt["floor_reduce"][0] - lt["floor_fast_out"][0]
+    print("  what bounds one call: (1) JAX's dispatch with these arguments (the floors). (2) XLA:CPU runs each")
+    print("  kernel of the compiled program as a thunk of its own, at the per-kernel cost above, and a reduction")
+    print(f"  op far dearer: floor R - floor S2 = {reduce_us:.1f} us for one min over 8 lanes (argmin, any, jnp.select's")
+    print(f"  argmax are such ops). The fast path has {red.get('fast', '?')} (the general solve {red.get('new_jit', '?')}): "
+          "it tabulates the ankle set's")
+    print("  merge for the constant foot and walks the lanes with a chain of where (dcmjax.ankle_fast); the")
+    print("  general solve merges the edges by rank for any traced foot.")
+    print(f"  (3) XLA's CPU client hands a program whose cost model counts >= 1000 flops to a worker thread; the fast")
+    print(f"  path counts {fl['fast']:.0f} by jax's cost_analysis (the general solve {fl['new_jit']:.0f}); what the "
+          "hand-off costs is async - sync above.")
 
     print(f"  batched: one jit(vmap) over (t, xi), plan/gait/foot shared (lax.map over chunks of {ARGS.chunk} "
           f"above that); best of interleaved rounds")

@@ -13,7 +13,7 @@ import dcmjax
 from dcmjax.push import make_step_adjustment
 from experiments.bench_core_baseline import baseline_checked, baseline_step_adjustment
 from experiments.bench_core_problems import DTYPE, solve_batch, solve_problem
-from experiments.bench_core_timing import count_thunks, first_call, latency, med_p90_us, run_sync_child, wall
+from experiments.bench_core_timing import count_reductions, count_thunks, first_call, latency, med_p90_us, run_sync_child, wall
 
 
 def calibrate(quick: bool) -> dict:
@@ -65,6 +65,9 @@ def measure_solve_latency(quick: bool) -> dict:
         "floor_full": (jax.jit(lambda plan, gait, foot, t, xi: t + 1), full_args),
         "floor_fast": (jax.jit(lambda plan, t, xi: t + 1), fast_args),
         "floor_fast_out": (jax.jit(lambda plan, t, xi: ((t > 0).astype(jnp.int32), xi[:2] + 1)), fast_args),
+        # the same with one reduction op over 8 lanes: what XLA:CPU charges for a reduction
+        "floor_reduce": (jax.jit(lambda plan, t, xi: ((t > 0).astype(jnp.int32),
+                                                       xi[:2] + jnp.min(plan.footsteps[:8, 0] * t))), fast_args),
         "old_jit": (old_jit, full_args),
         "old_checked": (baseline_checked(old_jit), full_args),
         "new_jit": (new_jit, full_args),
@@ -83,7 +86,9 @@ def measure_solve_latency(quick: bool) -> dict:
     lat = latency(cases, n_calls, rounds)
     res["latency_us"] = {k: med_p90_us(v) for k, v in lat.items()}
     res["n_calls"] = len(lat["floor"])
-    res["thunks"] = {k: count_thunks(cases[k][0], *cases[k][1]) for k in ("old_jit", "new_jit", "fast_full", "fast")}
+    res["thunks"] = {k: count_thunks(cases[k][0], *cases[k][1])
+                     for k in ("floor_reduce", "old_jit", "new_jit", "fast_full", "fast")}
+    res["reductions"] = {k: count_reductions(cases[k][0], *cases[k][1]) for k in ("new_jit", "fast")}
     res["flops"] = {}
     for k in ("floor_fast", "old_jit", "new_jit", "fast"):
         ca = cases[k][0].lower(*cases[k][1]).compile().cost_analysis()

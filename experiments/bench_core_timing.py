@@ -88,6 +88,14 @@ def count_thunks(jitted, *args):
     return len(ops), entry.count("__ynn_fusion"), biggest
 
 
+def count_reductions(jitted, *args) -> int:
+    """Reduction ops (``reduce``, ``reduce-window``) in the compiled program, fused or not."""
+    import re
+
+    text = jitted.lower(*args).compile().as_text()
+    return len(re.findall(r"^\s*(?:ROOT )?%\S+ = [^=]*? reduce(?:-window)?\(", text, flags=re.M))
+
+
 def run_sync_child(section_flag: str, quick: bool, x64: bool):
     """Run one section of this benchmark in a child process with synchronous CPU dispatch;
     returns the JSON it prints last (None, reported, if the child fails). ``quick``, ``x64``:

@@ -1,5 +1,5 @@
 """The constant-foot projection onto the ankle set (dcmjax.ankle_fast, issue 13) against the
-general merge of dcmjax.polygon, the one-pass nearest-lane reduction, and the phase index
+general merge of dcmjax.polygon, the one-pass nearest lane, and the phase index
 computed without a reduction."""
 
 import jax
@@ -117,15 +117,16 @@ def test_sum_tables_rejects_a_clockwise_foot():
         ankle_fast.sum_tables(cw)
 
 
-@given(st.lists(st.floats(-1, 1), min_size=8, max_size=8), st.lists(st.floats(-1, 1), min_size=8, max_size=8))
-def test_nearest_on_lanes_is_argmin_and_any(d2, q):
-    d2, q = jnp.asarray(d2) ** 2, jnp.asarray(q)
+@given(st.integers(1, 12).flatmap(lambda n: st.tuples(st.lists(st.floats(-1, 1), min_size=n, max_size=n),
+                                                      st.lists(st.floats(-1, 1), min_size=n, max_size=n))))
+def test_nearest_on_lanes_is_argmin_and_any(lanes):
+    d2, q = jnp.asarray(lanes[0]) ** 2, jnp.asarray(lanes[1])
     outside = q > 0.5
-    qx, qy, out = nearest_on_lanes(d2, q, q + 1.0, outside)
-    k = int(jnp.argmin(d2))
-    assert float(d2[k]) == float(jnp.min(d2))
-    assert float(qx) in [float(v) for v in q[d2 == d2[k]]]  # of equal distances, any lane
-    assert float(qy) == float(qx) + 1.0 and bool(out) == bool(jnp.any(outside))  # one lane for both
+    k = int(jnp.argmin(d2))  # the first of equal distances
+    for fn in (nearest_on_lanes, jax.jit(nearest_on_lanes)):
+        qx, qy, out = fn(d2, q, q + 1.0, outside)
+        assert float(qx) == float(q[k]) and float(qy) == float(q[k] + 1.0)  # one lane for both
+        assert bool(out) == bool(jnp.any(outside))
 
 
 @given(st.floats(0.2, 1.2), st.floats(0.02, 0.4), st.floats(0.0, 2.0), st.integers(2, 14),

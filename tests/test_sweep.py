@@ -216,8 +216,12 @@ def test_lip_pieces_of_another_size_pad_to_one_shape_and_agree(backend):
     finally:
         backend.split_batches, backend.piece, backend._run = saved
     assert shapes == [48, 48, 48]  # 48 + 48 + 4 padded to 48
-    for key in ref:
+    for key in ("recovered", "t_fall"):  # the outcome: the same cell for cell
         np.testing.assert_array_equal(ref[key], out[key], err_msg=key)
+    for key in set(ref) - {"recovered", "t_fall"}:
+        # the diagnostics to an ulp or two: XLA may compile another batch size with other
+        # roundings (seen: 1 of 100 cells 1 ulp apart in float64)
+        np.testing.assert_allclose(ref[key], out[key], rtol=1e-13, atol=0, err_msg=key)
 
 
 class _Threshold:
