@@ -165,7 +165,7 @@ def print_solve(r: dict) -> None:
           "it tabulates the ankle set's")
     print("  merge for the constant foot and walks the lanes with a chain of where (dcmjax.ankle_fast); the")
     print("  general solve merges the edges by rank for any traced foot.")
-    print(f"  (3) XLA's CPU client hands a program whose cost model counts >= 1000 flops to a worker thread; the fast")
+    print("  (3) XLA's CPU client hands a program whose cost model counts >= 1000 flops to a worker thread; the fast")
     print(f"  path counts {fl['fast']:.0f} by jax's cost_analysis (the general solve {fl['new_jit']:.0f}); what the "
           "hand-off costs is async - sync above.")
 
@@ -191,17 +191,21 @@ def print_solve(r: dict) -> None:
 
     cal, cost = r["calibration"], r["cost_per_solve"]
     print("  what bounds the batched rate (XLA's cost model of the vmapped program, per solve):")
-    for k in ("old", "new"):
+    labels = {"old": "baseline", "new": "new", "fast": "fast"}
+    for k in [k for k in labels if k in cost]:
         c = cost[k]
-        print(f"    {'baseline' if k == 'old' else 'new':8s}: {c['flops']:.0f} flop, {c['transcendentals']:.0f} "
+        print(f"    {labels[k]:8s}: {c['flops']:.0f} flop, {c['transcendentals']:.0f} "
               f"transcendentals, {c['bytes accessed']:.0f} B read and written by its {c['kernels']} kernels")
-    c = cost["new"]
+    # the ceilings of the program that gave the best rate
+    fast_best = max([v for _, _, v in r.get("sharded_fast", [])], default=0.0)
+    k_best = "fast" if "fast" in cost and fast_best >= best else "new"
+    c = cost[k_best]
     comp = cal["flops"] / c["flops"]
     dram, cache = cal["dram"] / c["bytes accessed"], cal["cache"] / c["bytes accessed"]
     print(f"    this CPU under XLA: {cal['flops'] / 1e9:.1f} GFLOP/s on a fused multiply-add chain; reads at "
           f"{cal['dram'] / 1e9:.1f} GB/s from memory, {cal['cache'] / 1e9:.1f} GB/s from cache")
-    print(f"    ceilings for the new program: compute {fmt_rate(comp)} solves/s; traffic between kernels "
-          f"{fmt_rate(dram)} solves/s through memory, {fmt_rate(cache)} through cache")
+    print(f"    ceilings for the {labels[k_best]} program (the best rate's): compute {fmt_rate(comp)} solves/s; "
+          f"traffic between kernels {fmt_rate(dram)} solves/s through memory, {fmt_rate(cache)} through cache")
     print(f"    measured best {fmt_rate(best)} solves/s: {best / comp:.0%} of the compute ceiling, "
           f"{best / cache:.0%} of the cache one ({best * c['flops'] / 1e9:.2f} GFLOP/s sustained)")
     print(f"    10^7 solves/s would need {1e7 * c['flops'] / 1e9:.0f} GFLOP/s and "

@@ -177,7 +177,8 @@ def measure_solve(quick: bool, chunk: int, sync_child: bool, x64: bool) -> dict:
     cb = 4096
     tb, xib = solve_batch(jax.random.fold_in(key, 3), plan, gait, cb)
     costs = {}
-    for k, f in one.items():
+    fast = make_step_adjustment(gait, foot, ("index", "dp"))
+    for k, f in {**one, "fast": lambda t, xi: fast(plan, t, xi)}.items():
         fv = jax.jit(jax.vmap(f))
         ca = fv.lower(tb, xib).compile().cost_analysis()
         ca = ca[0] if isinstance(ca, (list, tuple)) else ca
