@@ -193,6 +193,23 @@ def _pow2_scale(x):
     return jnp.where((x >= finfo.tiny) & (x <= finfo.max), p2, 1.0)
 
 
+def edge_parameter(ex, ey, dx, dy):
+    """``(t, nondeg)`` for edges e (any shape, all broadcast together) and the offsets d
+    of a point from their starts: t = clip(<d, e> / |e|^2, 0, 1), the parameter of the
+    point's nearest point on each edge, gradient-safe in any float type (see
+    :func:`_nearest_xy`); ``nondeg``: the edge is longer than ``64 eps`` times the longest
+    (shorter ones get t = 0)."""
+    ee = ex * ex + ey * ey
+    de = dx * ex + dy * ey
+    finfo = jnp.finfo(ee.dtype)
+    inv_scale = 1.0 / _pow2_scale(jax.lax.stop_gradient(jnp.max(ee)))
+    ee_n, de_n = ee * inv_scale, de * inv_scale  # exact: the scale is a power of two
+    nondeg = jax.lax.stop_gradient(ee_n > (64.0 * finfo.eps) ** 2)
+    mid = jax.lax.stop_gradient(nondeg & (de_n > 0) & (de_n < ee_n))
+    t = jnp.where(mid, de_n / jnp.where(mid, ee_n, 1.0), jnp.where(nondeg & (de_n >= ee_n), 1.0, 0.0))
+    return t, nondeg
+
+
 def _nearest_xy(vx, vy, px, py):
     """Closest point of every edge to the point, ``(qx (N,), qy (N,))``, and whether the
     point is inside.
@@ -210,15 +227,8 @@ def _nearest_xy(vx, vy, px, py):
     """
     vx1, vy1 = _roll1(vx), _roll1(vy)
     ex, ey = vx1 - vx, vy1 - vy
-    ee = ex * ex + ey * ey
     dx, dy = px - vx, py - vy
-    de = dx * ex + dy * ey
-    finfo = jnp.finfo(ee.dtype)
-    inv_scale = 1.0 / _pow2_scale(jax.lax.stop_gradient(jnp.max(ee)))
-    ee_n, de_n = ee * inv_scale, de * inv_scale  # exact: the scale is a power of two
-    nondeg = jax.lax.stop_gradient(ee_n > (64.0 * finfo.eps) ** 2)
-    mid = jax.lax.stop_gradient(nondeg & (de_n > 0) & (de_n < ee_n))
-    t = jnp.where(mid, de_n / jnp.where(mid, ee_n, 1.0), jnp.where(nondeg & (de_n >= ee_n), 1.0, 0.0))
+    t, nondeg = edge_parameter(ex, ey, dx, dy)
     qx, qy = vx + t * ex, vy + t * ey
     area2 = jnp.sum(vx * vy1 - vx1 * vy)  # twice the signed area
     inside = jnp.all(jnp.where(nondeg, ex * dy - ey * dx >= 0, True)) & jnp.any(nondeg) & (area2 > 0)
@@ -341,6 +351,10 @@ def hull_of_points(points):
         d = points - c
         dist2 = jnp.sum(d * d, axis=-1)
         turn = pseudo_angle(d @ direction, _cross(direction, d))
+        # a point a rounding error to the right of the direction is on its line: its turn
+        # is near 0, not near a full circle (else a collinear hull corner is skipped and the
+        # hull cuts it off, e.g. the toes of two aligned feet whose corners were rotated)
+        turn = jnp.where(turn > 4.0 - 64.0 * jnp.finfo(points.dtype).eps, turn - 4.0, turn)
         turn = jax.lax.stop_gradient(jnp.where(dist2 > 0, turn - 1e-9 * dist2, 8.0))
         nxt = jnp.argmin(turn)
         done = done | (nxt == start) | (dist2[nxt] == 0)
