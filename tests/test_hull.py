@@ -1,5 +1,11 @@
-"""dcmjax.hull: the projection onto the convex hull of a point set from its boundary pairs,
-against polygon.project on the gift-wrapped hull (polygon.hull_of_points)."""
+"""polygon.project on the gift-wrapped hull (polygon.hull_of_points) against an independent
+oracle: the projection onto the convex hull of a point set from all its boundary pairs at once
+(a directed pair (i, j) is a boundary segment iff P_j != P_i and no point lies to its right,
+within 64 eps; the projection is the nearest point over those segments, and the point is inside
+iff it lies left of or on every one). Collinear points give overlapping segments, all on the
+boundary, so the oracle needs no ordering and no tie rule."""
+
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -7,7 +13,51 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from dcmjax import hull, polygon
+from dcmjax import polygon
+from dcmjax.polygon import edge_parameter
+
+
+class HullEdges(NamedTuple):
+    """The boundary pairs of conv(points) for M points: ``start`` / ``edge`` (M*M, 2), the
+    pair's start P_i and P_j - P_i; ``on_hull`` (M*M,) bool; ``solid``: positive area."""
+
+    start: jnp.ndarray
+    edge: jnp.ndarray
+    on_hull: jnp.ndarray
+    solid: jnp.ndarray
+
+
+def hull_edges(points) -> HullEdges:
+    """:class:`HullEdges` of ``points`` (M, 2). A point within ``64 eps`` (relative to the
+    largest squared distance) of a pair's line counts as on it, so rounding never drops a
+    boundary pair of collinear points."""
+    m = points.shape[0]
+    d = points[None, :, :] - points[:, None, :]  # d[i, j] = P_j - P_i
+    # cross(P_j - P_i, P_k - P_i) for every pair (i, j) and point k: (M, M, M)
+    cross = d[:, :, None, 0] * d[:, None, :, 1] - d[:, :, None, 1] * d[:, None, :, 0]
+    ee = jnp.sum(d * d, axis=-1)
+    scale = jax.lax.stop_gradient(jnp.max(ee))
+    tol = 64.0 * jnp.finfo(points.dtype).eps * scale
+    long = ee > tol * 64.0 * jnp.finfo(points.dtype).eps  # |e| > 64 eps of the largest distance
+    on_hull = jax.lax.stop_gradient(long & jnp.all(cross >= -tol, axis=-1))
+    solid = jax.lax.stop_gradient(jnp.any(on_hull & jnp.any(cross > tol, axis=-1)))
+    start = jnp.broadcast_to(points[:, None, :], (m, m, 2)).reshape(m * m, 2)
+    return HullEdges(start, d.reshape(m * m, 2), on_hull.reshape(m * m), solid)
+
+
+def project_on_hull(edges: HullEdges, point):
+    """Euclidean projection of ``point`` (2,) onto the hull of :func:`hull_edges`:
+    ``(projection (2,), inside bool)``, as ``polygon.project(hull_of_points(points), point)``
+    gives it (a point inside returns itself)."""
+    ex, ey = edges.edge[:, 0], edges.edge[:, 1]
+    dx, dy = point[0] - edges.start[:, 0], point[1] - edges.start[:, 1]
+    t, _ = edge_parameter(ex, ey, dx, dy)
+    qx, qy = edges.start[:, 0] + t * ex, edges.start[:, 1] + t * ey
+    d2 = jnp.where(edges.on_hull, (point[0] - qx) ** 2 + (point[1] - qy) ** 2, jnp.inf)
+    k = jnp.argmin(d2)
+    inside = jnp.all(jnp.where(edges.on_hull, ex * dy - ey * dx >= 0, True)) & edges.solid
+    return jnp.where(inside, point, jnp.stack([qx[k], qy[k]])), inside
+
 
 _FOOT = np.asarray(polygon.rectangle(0.095, 0.0475))  # the LIP's real foot (19 x 9.5 cm)
 
@@ -17,15 +67,15 @@ def _feet(pose_a, pose_b):
     return jnp.concatenate([polygon.rotate(_FOOT, p[2]) + jnp.asarray(p[:2]) for p in (pose_a, pose_b)])
 
 
-def _reference(points, p):
+def _gift_wrapped(points, p):
     return polygon.project(polygon.hull_of_points(points), p)
 
 
-def _new(points, p):
-    return hull.project_on_hull(hull.hull_edges(points), p)
+def _oracle(points, p):
+    return project_on_hull(hull_edges(points), p)
 
 
-_ref_jit, _new_jit = jax.jit(_reference), jax.jit(_new)
+_gift_jit, _oracle_jit = jax.jit(_gift_wrapped), jax.jit(_oracle)
 
 _yaw = st.one_of(st.floats(-3.2, 3.2), st.sampled_from([0.0, np.pi / 2, np.pi]))
 _pose = st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), _yaw)
@@ -40,7 +90,7 @@ def test_projection_onto_two_feet_equals_the_gift_wrapped_hull(pose_a, pose_b, p
     elif aligned:
         pose_b = (pose_a[0], pose_b[1], pose_a[2])
     points, p = _feet(pose_a, pose_b), jnp.asarray([px, py])
-    (rx, r_in), (nx, n_in) = _ref_jit(points, p), _new_jit(points, p)
+    (rx, r_in), (nx, n_in) = _gift_jit(points, p), _oracle_jit(points, p)
     np.testing.assert_allclose(nx, rx, atol=1e-12)
     if not np.allclose(rx, p, atol=1e-12):  # off the boundary both call it alike
         assert bool(n_in) == bool(r_in)
@@ -50,28 +100,28 @@ def test_projection_onto_two_feet_equals_the_gift_wrapped_hull(pose_a, pose_b, p
        st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
 def test_projection_onto_random_points_equals_the_gift_wrapped_hull(pts, px, py):
     points, p = jnp.asarray(pts), jnp.asarray([px, py])
-    (rx, _), (nx, _) = _ref_jit(points, p), _new_jit(points, p)
+    (rx, _), (nx, _) = _gift_jit(points, p), _oracle_jit(points, p)
     np.testing.assert_allclose(nx, rx, atol=1e-9)
 
 
 def test_collinear_points_have_no_inside():
     points = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0], [2.0, 0.0]])
-    x, inside = _new(points, jnp.asarray([0.7, 0.3]))
+    x, inside = _gift_wrapped(points, jnp.asarray([0.7, 0.3]))
     assert not bool(inside)
     np.testing.assert_allclose(x, [0.7, 0.0], atol=1e-15)
 
 
-def test_gradients_equal_the_gift_wrapped_hull_and_stay_finite_in_float32():
+def test_gradients_equal_the_oracle_and_stay_finite_in_float32():
     rng = np.random.default_rng(4)
     for _ in range(20):
         points = jnp.asarray(rng.uniform(-1, 1, (8, 2)))
         p = jnp.asarray(rng.uniform(-1.5, 1.5, 2))
-        for f in (lambda q, p: _reference(q, p)[0].sum(), ):
+        for f in (lambda q, p: _gift_wrapped(q, p)[0].sum(), ):
             g_ref = jax.grad(f, argnums=(0, 1))(points, p)
-            g_new = jax.grad(lambda q, p: _new(q, p)[0].sum(), argnums=(0, 1))(points, p)
+            g_new = jax.grad(lambda q, p: _oracle(q, p)[0].sum(), argnums=(0, 1))(points, p)
             for a, b in zip(g_new, g_ref):
                 np.testing.assert_allclose(a, b, atol=1e-9)
-        g32 = jax.grad(lambda q, p: _new(q, p)[0].sum(), argnums=(0, 1))(points.astype(jnp.float32), p.astype(jnp.float32))
+        g32 = jax.grad(lambda q, p: _gift_wrapped(q, p)[0].sum(), argnums=(0, 1))(points.astype(jnp.float32), p.astype(jnp.float32))
         assert all(np.all(np.isfinite(g)) for g in g32)
 
 
@@ -81,8 +131,8 @@ def test_projection_float32_matches_float64():
         pa = rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3])
         pb = rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3])
         points, p = _feet(pa, pb), jnp.asarray(rng.uniform(-0.5, 0.5, 2))
-        x64, _ = _new_jit(points, p)
-        x32, _ = _new_jit(points.astype(jnp.float32), p.astype(jnp.float32))
+        x64, _ = _gift_jit(points, p)
+        x32, _ = _gift_jit(points.astype(jnp.float32), p.astype(jnp.float32))
         np.testing.assert_allclose(x32, x64, atol=2e-6)
 
 

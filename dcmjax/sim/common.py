@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import hull, polygon, shard
+from .. import polygon, shard
 from ..dcm import SINGLE
 
 
@@ -87,11 +87,10 @@ def swing_reference(start_xy, target_xy, local_time, t_ss):
     return start_xy + min_jerk(local_time / t_ss) * (target_xy - start_xy)
 
 
-def support_edges(foot_vertices, feet_xy_yaw, step, kind, n) -> hull.HullEdges:
-    """The real support polygon's boundary (:class:`dcmjax.hull.HullEdges` of 2N corners,
-    world frame): the stance foot in single support (its corners twice), the convex hull of
-    both feet otherwise (start: feet 0 and 1; walking DS of step i: feet i and i+1; stop:
-    feet n-1 and n). Project onto it with :func:`dcmjax.hull.project_on_hull`."""
+def support_polygon(foot_vertices, feet_xy_yaw, step, kind, n):
+    """Real support polygon (2N, 2), world frame: the stance foot in single support,
+    the convex hull of both feet otherwise (start: feet 0 and 1; walking DS of step i:
+    feet i and i+1; stop: feet n-1 and n)."""
     i = jnp.clip(step, 1, n - 1)
     a_idx = jnp.where(step == 0, 0, jnp.where(step >= n, n - 1, i))
     b_idx = jnp.where(step == 0, 1, jnp.where(step >= n, n, i + 1))
@@ -100,9 +99,10 @@ def support_edges(foot_vertices, feet_xy_yaw, step, kind, n) -> hull.HullEdges:
         f = feet_xy_yaw[k]
         return polygon.rotate(foot_vertices, f[2]) + f[:2]
 
-    a = placed(a_idx)
-    b = jnp.where(kind == SINGLE, a, placed(b_idx))
-    return hull.hull_edges(jnp.concatenate([a, b]))
+    a, b = placed(a_idx), placed(b_idx)
+    hull = polygon.hull_of_points(jnp.concatenate([a, b]))
+    stance = jnp.concatenate([a, jnp.broadcast_to(a[-1:], a.shape)])
+    return jnp.where(kind == SINGLE, stance, hull)
 
 
 def check_push_setting(feet, push_step: int, push_time: float, t_ss: float, duration: float, settle: float,
