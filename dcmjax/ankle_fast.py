@@ -24,12 +24,15 @@ up to rounding; work is done in A's frame.
 
 from __future__ import annotations
 
+import functools
+import operator
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import polygon
 
 _TWO_PI = 2.0 * np.pi
 
@@ -114,16 +117,12 @@ def sum_frame(tables: SumTables, c_cur, c_next, yaw_cur, yaw_next) -> SumFrame:
 def _nearest_reduce(d2, qx, qy, outside):
     # a chain of where over the lanes, not lax.reduce: XLA:CPU runs a reduction, even a
     # fused one over 8 lanes, at about 2 us, where the chain's scalar kernels cost a few
-    # tenths each (issue 13: the fast solve 23.8 -> 18.4 us against a 14.2 us floor)
-    # from +inf, as a reduction would start: a lane whose d2 is NaN (a scale so small that
-    # its squared edge underflows) is never taken
-    best, bx, by, out = jnp.asarray(jnp.inf, d2.dtype), jnp.zeros((), qx.dtype), jnp.zeros((), qy.dtype), False
-    for k in range(d2.shape[0]):
-        take = d2[k] < best  # strict: the first of equal distances stays
-        best = jnp.where(take, d2[k], best)
-        bx, by = jnp.where(take, qx[k], bx), jnp.where(take, qy[k], by)
-        out = out | outside[k]
-    return bx, by, out
+    # tenths each (issue 13: the fast solve 23.8 -> 18.4 us against a 14.2 us floor).
+    # From +inf, as a reduction would start: a lane whose d2 is NaN (a scale so small that
+    # its squared edge underflows) is never taken.
+    zero = jnp.zeros((), qx.dtype)
+    bx, by = polygon.at_first_min(d2, qx, qy, start=(jnp.asarray(jnp.inf, d2.dtype), zero, zero))
+    return bx, by, functools.reduce(operator.or_, [outside[k] for k in range(outside.shape[0])])
 
 
 @jax.custom_jvp

@@ -280,8 +280,9 @@ def dcm_from_boundaries(bd: PhaseBoundaries, gait: Gait, ph: Phase) -> DcmState:
     xi_st, xid_st, v_st = _hermite_start(bd, gait, ph.local_time)
 
     kind = ph.kind
-    xi = select_first([kind == START, kind == SINGLE, kind == DOUBLE], [xi_st, xi_ss, xi_ds], bd.w_end)
-    vrp = select_first([kind == START, kind == SINGLE, kind == DOUBLE], [v_st, bd.w_i, v_ds], bd.w_end)
+    phases = [kind == START, kind == SINGLE, kind == DOUBLE]
+    xi = select_first(phases, [xi_st, xi_ss, xi_ds], bd.w_end)
+    vrp = select_first(phases, [v_st, bd.w_i, v_ds], bd.w_end)
     # eq. (1); in the start phase the VRP is defined from xi_dot, so take xi_dot directly
     xi_dot = jnp.where(kind == START, xid_st, (xi - vrp) / b)
     return DcmState(xi, xi_dot, vrp, ph.step, kind != SINGLE, ph.local_time, kind)

@@ -91,11 +91,15 @@ def _sum_static(terms):
     return functools.reduce(operator.add, terms)
 
 
-def _at_first_min(key, *values):
+def at_first_min(key, *values, start=None):
     """``v[argmin(key)]`` for each v in ``values`` (the first minimum, like jnp.argmin),
-    by a static chain of selects."""
-    best, out = key[0], [v[0] for v in values]
-    for k in range(1, key.shape[0]):
+    by a static chain of selects. ``start``: ``(key0, *values0)`` to begin from instead of
+    lane 0 (e.g. ``(inf, 0, ...)``, so that a lane whose key is NaN is never taken)."""
+    if start is None:
+        best, out, lanes = key[0], [v[0] for v in values], range(1, key.shape[0])
+    else:
+        best, out, lanes = start[0], list(start[1:]), range(key.shape[0])
+    for k in lanes:
         lower = key[k] < best
         best = jnp.where(lower, key[k], best)
         out = [jnp.where(lower, v[k], o) for v, o in zip(values, out)]
@@ -147,8 +151,8 @@ def minkowski_sum_xy(ax, ay, bx, by):
     ee = ex * ex + ey * ey
     zero = ee <= (64.0 * jnp.finfo(ee.dtype).eps) ** 2 * jnp.max(ee)
     key = jax.lax.stop_gradient(jnp.where(zero, 8.0, pseudo_angle(ex, ey)))
-    sax, say = _at_first_min(key[:na], ax, ay)
-    sbx, sby = _at_first_min(key[na:], bx, by)
+    sax, say = at_first_min(key[:na], ax, ay)
+    sbx, sby = at_first_min(key[na:], bx, by)
     pos = jnp.arange(k)
     rank = _sum_static([((key[j] < key) | ((key[j] == key) & (j < pos))).astype(jnp.int32) for j in range(k)])
 

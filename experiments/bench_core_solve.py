@@ -159,10 +159,10 @@ def measure_solve(quick: bool, chunk: int, sync_child: bool, x64: bool) -> dict:
     # the host into one device per core, see experiments/__init__): a slice per device
     res["sharded"], res["sharded_fast"] = [], []
     n_dev = jax.local_device_count()
+    fast = make_step_adjustment(gait, foot, ("index", "dp"))
     if n_dev > 1:
         from dcmjax import shard
 
-        fast = make_step_adjustment(gait, foot, ("index", "dp"))
         paths = {"general": jax.vmap(one["new"]), "fast": jax.vmap(lambda t, xi: fast(plan, t, xi))}
         for name, f in paths.items():
             fn = shard.shard_batch(f, in_axes=(0, 0))
@@ -177,7 +177,6 @@ def measure_solve(quick: bool, chunk: int, sync_child: bool, x64: bool) -> dict:
     cb = 4096
     tb, xib = solve_batch(jax.random.fold_in(key, 3), plan, gait, cb)
     costs = {}
-    fast = make_step_adjustment(gait, foot, ("index", "dp"))
     for k, f in {**one, "fast": lambda t, xi: fast(plan, t, xi)}.items():
         fv = jax.jit(jax.vmap(f))
         ca = fv.lower(tb, xib).compile().cost_analysis()

@@ -116,11 +116,10 @@ def test_gradients_equal_the_oracle_and_stay_finite_in_float32():
     for _ in range(20):
         points = jnp.asarray(rng.uniform(-1, 1, (8, 2)))
         p = jnp.asarray(rng.uniform(-1.5, 1.5, 2))
-        for f in (lambda q, p: _gift_wrapped(q, p)[0].sum(), ):
-            g_ref = jax.grad(f, argnums=(0, 1))(points, p)
-            g_new = jax.grad(lambda q, p: _oracle(q, p)[0].sum(), argnums=(0, 1))(points, p)
-            for a, b in zip(g_new, g_ref):
-                np.testing.assert_allclose(a, b, atol=1e-9)
+        g_ref = jax.grad(lambda q, p: _gift_wrapped(q, p)[0].sum(), argnums=(0, 1))(points, p)
+        g_new = jax.grad(lambda q, p: _oracle(q, p)[0].sum(), argnums=(0, 1))(points, p)
+        for a, b in zip(g_new, g_ref):
+            np.testing.assert_allclose(a, b, atol=1e-9)
         g32 = jax.grad(lambda q, p: _gift_wrapped(q, p)[0].sum(), argnums=(0, 1))(points.astype(jnp.float32), p.astype(jnp.float32))
         assert all(np.all(np.isfinite(g)) for g in g32)
 
