@@ -4,7 +4,7 @@ Mesesan, Engelsberger and Ott, "Online DCM Trajectory Adaptation for Push and St
 Recovery during Humanoid Locomotion", ICRA 2021.
 """
 
-from . import polygon
+from . import hull, polygon
 from .control import track_dcm, tracking_vrp
 from .dcm import (
     DcmPlan,

@@ -3,7 +3,8 @@ oracle: the projection onto the convex hull of a point set from all its boundary
 (a directed pair (i, j) is a boundary segment iff P_j != P_i and no point lies to its right,
 within 64 eps; the projection is the nearest point over those segments, and the point is inside
 iff it lies left of or on every one). Collinear points give overlapping segments, all on the
-boundary, so the oracle needs no ordering and no tie rule."""
+boundary, so the oracle needs no ordering and no tie rule. hull.project_points (the
+nearest point over all pairs, no hull built) is checked against the same oracle."""
 
 from typing import NamedTuple
 
@@ -13,7 +14,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from dcmjax import polygon
+from dcmjax import hull, polygon
 from dcmjax.polygon import edge_parameter
 
 
@@ -143,3 +144,119 @@ def test_gift_wrapping_keeps_a_corner_a_rounding_error_off_a_collinear_edge():
     x, _ = polygon.project(polygon.hull_of_points(points), jnp.asarray([0.0, 0.0]))
     np.testing.assert_allclose(x, [0.0, 0.2025], atol=1e-12)
     assert np.min(np.abs(np.asarray(polygon.hull_of_points(points)) - [0.095, 0.2025]).sum(axis=1)) < 1e-12
+
+
+# --- hull.project_points: the nearest point over all pairs of points, no hull built ---
+
+_points_jit = jax.jit(hull.project_points)
+
+
+def _min_width(points) -> float:
+    """The hull's smallest width (over its edges: the farthest point from the edge's line)."""
+    e = hull_edges(points)
+    pts = np.asarray(points)
+    best = np.inf
+    for a, d, on in zip(np.asarray(e.start), np.asarray(e.edge), np.asarray(e.on_hull)):
+        if on:
+            cross = d[0] * (pts[:, 1] - a[1]) - d[1] * (pts[:, 0] - a[0])
+            best = min(best, np.max(np.abs(cross)) / np.hypot(*d))
+    return best
+
+
+def _spread(points) -> float:
+    pts = np.asarray(points)
+    return float(np.max(np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))))
+
+
+@given(_pose, st.one_of(_pose, st.just(None)), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.booleans())
+def test_project_points_onto_two_feet_equals_the_oracle(pose_a, pose_b, px, py, aligned):
+    if pose_b is None:
+        pose_b = pose_a
+    elif aligned:
+        pose_b = (pose_a[0], pose_b[1], pose_a[2])
+    points, p = _feet(pose_a, pose_b), jnp.asarray([px, py])
+    (rx, r_in), (nx, n_in) = _oracle_jit(points, p), _points_jit(points, p)
+    np.testing.assert_allclose(nx, rx, atol=1e-12)
+    if not np.allclose(rx, p, atol=1e-12):
+        assert bool(n_in) == bool(r_in)
+
+
+@given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=9),
+       st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
+def test_project_points_onto_random_points_equals_the_oracle(pts, px, py):
+    """Exact to rounding on hulls of some width; on a sliver (all points within W of a line)
+    a point inside within 8 eps L^2 / W of a segment may be returned on it: the error is
+    below min(W, 8 eps L^2 / W) <= sqrt(8 eps) L (docstring of project_on_pairs)."""
+    points, p = jnp.asarray(pts), jnp.asarray([px, py])
+    (rx, _), (nx, _) = _oracle_jit(points, p), _points_jit(points, p)
+    spread = _spread(points)
+    err = float(np.max(np.abs(np.asarray(nx) - np.asarray(rx))))
+    assert err <= np.sqrt(8 * np.finfo(float).eps) * spread + 1e-15
+    if spread > 0 and _min_width(points) > 0.05 * spread:
+        assert err <= 1e-12 * max(spread, 1.0)
+
+
+def test_project_points_on_a_sliver_stays_within_its_bound():
+    # three points, the third 1e-9 off the line of the first two; a point inside the sliver
+    w = 1e-9
+    points = jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, w]])
+    p = jnp.asarray([0.5, 0.5 * w])
+    x, _ = hull.project_points(points, p)
+    assert float(np.max(np.abs(np.asarray(x) - np.asarray(p)))) <= min(w, 8 * np.finfo(float).eps / w)
+
+
+def test_project_points_collinear_and_coincident_points_have_no_inside():
+    x, inside = hull.project_points(jnp.asarray([[0.0, 0.0], [1.0, 0.0], [0.5, 0.0], [2.0, 0.0]]),
+                                       jnp.asarray([0.7, 0.3]))
+    assert not bool(inside)
+    np.testing.assert_allclose(x, [0.7, 0.0], atol=1e-15)
+    x, inside = hull.project_points(jnp.asarray([[0.2, 0.1]] * 4), jnp.asarray([0.7, 0.3]))
+    assert not bool(inside)
+    np.testing.assert_allclose(x, [0.2, 0.1], atol=1e-15)
+
+
+def test_project_points_keeps_the_corner_gift_wrapping_once_cut():
+    x, _ = hull.project_points(_feet((0.0, 0.25, np.pi), (-0.25, 0.25, 0.0)), jnp.asarray([0.0, 0.0]))
+    np.testing.assert_allclose(x, [0.0, 0.2025], atol=1e-12)
+
+
+def test_project_points_shares_pairs_between_projections():
+    points = _feet((0.0, 0.1, 0.3), (0.05, -0.1, -0.2))
+    pairs = hull.point_pairs(points)
+    for p in ([0.3, 0.0], [0.0, 0.0], [-0.2, 0.4]):
+        a, b = hull.project_on_pairs(pairs, jnp.asarray(p)), hull.project_points(points, jnp.asarray(p))
+        np.testing.assert_array_equal(a[0], b[0])
+
+
+def test_project_points_needs_two_points():
+    import pytest
+
+    with pytest.raises(ValueError, match="points"):
+        hull.project_points(jnp.zeros((1, 2)), jnp.zeros(2))
+
+
+def test_project_points_gradients_equal_the_gift_wrapped_hull_and_stay_finite_in_float32():
+    rng = np.random.default_rng(7)
+    grad = lambda f, q, p: jax.grad(lambda q, p: f(q, p)[0].sum(), argnums=(0, 1))(q, p)
+    for k in range(30):
+        points = _feet(rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3]), rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3]))
+        if k % 3 == 0:
+            points = jnp.asarray(rng.uniform(-1, 1, (8, 2)))
+        p = jnp.asarray(rng.uniform(-0.6, 0.6, 2))
+        for a, b in zip(grad(hull.project_points, points, p), grad(_gift_wrapped, points, p)):
+            np.testing.assert_allclose(a, b, atol=1e-9)
+        g32 = grad(hull.project_points, points.astype(jnp.float32), p.astype(jnp.float32))
+        assert all(np.all(np.isfinite(g)) for g in g32)
+
+
+def test_project_points_float32_matches_float64():
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        # feet far from the origin (a walk of some metres): local coordinates keep float32 exact
+        off = rng.uniform(-3, 3, 2)
+        pa = rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3]) + [*off, 0]
+        pb = rng.uniform([-0.3, -0.3, -3], [0.3, 0.3, 3]) + [*off, 0]
+        points, p = _feet(pa, pb), jnp.asarray(rng.uniform(-0.5, 0.5, 2) + off)
+        x64, _ = _points_jit(points, p)
+        x32, _ = _points_jit(points.astype(jnp.float32), p.astype(jnp.float32))
+        np.testing.assert_allclose(x32, x64, atol=4e-6)

@@ -87,22 +87,21 @@ def swing_reference(start_xy, target_xy, local_time, t_ss):
     return start_xy + min_jerk(local_time / t_ss) * (target_xy - start_xy)
 
 
-def support_polygon(foot_vertices, feet_xy_yaw, step, kind, n):
-    """Real support polygon (2N, 2), world frame: the stance foot in single support,
-    the convex hull of both feet otherwise (start: feet 0 and 1; walking DS of step i:
-    feet i and i+1; stop: feet n-1 and n)."""
+def support_points(foot_vertices, feet_xy_yaw, step, kind, n):
+    """Corners of the real support polygon (2N, 2), world frame: its convex hull is the
+    support polygon (:func:`dcmjax.hull.project_points` projects onto it without building
+    it). The stance foot's corners twice in single support; otherwise both feet's (start:
+    feet 0 and 1; walking DS of step i: feet i and i+1; stop: feet n-1 and n)."""
     i = jnp.clip(step, 1, n - 1)
     a_idx = jnp.where(step == 0, 0, jnp.where(step >= n, n - 1, i))
     b_idx = jnp.where(step == 0, 1, jnp.where(step >= n, n, i + 1))
+    b_idx = jnp.where(kind == SINGLE, a_idx, b_idx)
 
     def placed(k):
         f = feet_xy_yaw[k]
         return polygon.rotate(foot_vertices, f[2]) + f[:2]
 
-    a, b = placed(a_idx), placed(b_idx)
-    hull = polygon.hull_of_points(jnp.concatenate([a, b]))
-    stance = jnp.concatenate([a, jnp.broadcast_to(a[-1:], a.shape)])
-    return jnp.where(kind == SINGLE, stance, hull)
+    return jnp.concatenate([placed(a_idx), placed(b_idx)])
 
 
 def check_push_setting(feet, push_step: int, push_time: float, t_ss: float, duration: float, settle: float,

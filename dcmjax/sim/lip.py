@@ -37,13 +37,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import polygon, shard
+from .. import hull, polygon, shard
 from ..aot import cached_jit, cached_result, to_device, value_digest
 from ..dcm import SINGLE, phase_at, plan_dcm
 from ..gait import FootShape
 from ..generator import GeneratorInputs, GeneratorParams, GeneratorState, init_state, phase_of, tick
 from .common import (Push, SwingDisturbance, check_push_setting, evaluate_by_timing, largest_ss_change, tie_carry,
-                     support_polygon, swing_reference)
+                     support_points, swing_reference)
 
 
 class LipParams(NamedTuple):
@@ -209,8 +209,8 @@ def lip_rollout(params: LipParams, footsteps, push: Push, n_ticks: int,
         r_ref = swing_reference(start_xy, target, ph_loc, _t_ss_of(gen_prev, gait, i))
         swing_err = jnp.where(in_ss, st.swing - r_ref, 0.0)
         gen, out = tick(gp, gen_prev, GeneratorInputs(t, xi, swing_err))
-        support = support_polygon(params.real_foot.vertices, st.feet, out.step, out.kind, n)
-        cop_xy, _ = polygon.project(support, out.vrp_cmd[:2])
+        support = hull.point_pairs(support_points(params.real_foot.vertices, st.feet, out.step, out.kind, n))
+        cop_xy, _ = hull.project_on_pairs(support, out.vrp_cmd[:2])
         cop = jnp.concatenate([cop_xy, dz[None]])
         force = jnp.concatenate([push.force(t), jnp.zeros(1, dtype)])
         x, xd = _lip_step(st.x, st.xd, cop, force, params.mass, b, params.dt)
@@ -232,8 +232,7 @@ def lip_rollout(params: LipParams, footsteps, push: Push, n_ticks: int,
         swing = jnp.where(landed, next_start, swing)
         # fall detection
         err = polygon.safe_norm((xi - out.xi_ref)[:2])
-        on_ground = support
-        com_dist = polygon.safe_norm(polygon.project(on_ground, x[:2])[0] - x[:2])
+        com_dist = polygon.safe_norm(hull.project_on_pairs(support, x[:2])[0] - x[:2])
         finite = jnp.all(jnp.isfinite(x)) & jnp.all(jnp.isfinite(xd)) & jnp.all(jnp.isfinite(gen.footsteps))
         falls = (~finite) | (com_dist > params.leg_reach) | (err > params.xi_fall)
         new = LipState(x, xd, gen, feet, swing, st.fallen | falls, jnp.where(falls & ~st.fallen, t, st.t_fall))
