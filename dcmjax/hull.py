@@ -6,7 +6,10 @@ argmin over all M points, every control tick; here the projection is the nearest
 all M (M - 1) / 2 segments between the points instead, a few wide elementwise operations
 and one chain of selects. On this project's 2-core CPU a LIP Fig. 5 sweep's later calls ran
 1.7-2.1x faster with it (run by run, in alternation) (2026-12-24, ``docs/cpu/lip_hull_2026-12-24.txt``), the same
-cells. For one point set; batch with ``jax.vmap``.
+cells. The walking MJX controller keeps the gift wrapping: with this projection its cold
+Fig. 5 sweep on one H100 compiled for 15.6 / 15.8 s against 13.8 s in the same call
+(``docs/gpu/h100_2026-12-24_k/``), and its rollouts ran no faster. For one point set; batch
+with ``jax.vmap``.
 """
 
 from __future__ import annotations

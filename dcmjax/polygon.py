@@ -197,18 +197,16 @@ def _pow2_scale(x):
     return jnp.where((x >= finfo.tiny) & (x <= finfo.max), p2, 1.0)
 
 
-def edge_parameter(ex, ey, dx, dy, scale_of=None):
+def edge_parameter(ex, ey, dx, dy):
     """``(t, nondeg)`` for edges e (any shape, all broadcast together) and the offsets d
     of a point from their starts: t = clip(<d, e> / |e|^2, 0, 1), the parameter of the
     point's nearest point on each edge, gradient-safe in any float type (see
     :func:`_nearest_xy`); ``nondeg``: the edge is longer than ``64 eps`` times the longest
-    (shorter ones get t = 0). ``scale_of``: the squared edge lengths that set the scale and
-    the longest (default: these edges' own), so that one edge picked from a set gets the
-    parameter it had in the set."""
+    (shorter ones get t = 0)."""
     ee = ex * ex + ey * ey
     de = dx * ex + dy * ey
     finfo = jnp.finfo(ee.dtype)
-    inv_scale = 1.0 / _pow2_scale(jax.lax.stop_gradient(jnp.max(ee if scale_of is None else scale_of)))
+    inv_scale = 1.0 / _pow2_scale(jax.lax.stop_gradient(jnp.max(ee)))
     ee_n, de_n = ee * inv_scale, de * inv_scale  # exact: the scale is a power of two
     nondeg = jax.lax.stop_gradient(ee_n > (64.0 * finfo.eps) ** 2)
     mid = jax.lax.stop_gradient(nondeg & (de_n > 0) & (de_n < ee_n))

@@ -31,7 +31,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import hull
+from .. import polygon
 from ..control import tracking_vrp
 from ..robots import Robot, load_robot
 from ..robots.model import REFERENCE_MASS
@@ -93,7 +93,8 @@ def controller(robot: Robot, params: HumanoidParams, d):
     pts, rots = kin.sole_frames(robot, d)  # (2, 3)
     ref = jnp.concatenate([0.5 * (pts[0, :2] + pts[1, :2]), com[2:]])
     vrp = tracking_vrp(xi, ref, ref, params.k_xi, b)
-    cop, _ = hull.project_points(kin.sole_corners(robot, pts, rots).reshape(8, 2), vrp[:2])
+    support = polygon.hull_of_points(kin.sole_corners(robot, pts, rots).reshape(8, 2))
+    cop, _ = polygon.project(support, vrp[:2])
     w_l, w_r, r = split_cop(cop, pts[0, :2], pts[1, :2])
     for c, w in enumerate((w_l, w_r)):  # each foot carries w_c m g at its own CoP c_c + r
         point = pts[c] + jnp.concatenate([r, jnp.zeros(1, dtype)])

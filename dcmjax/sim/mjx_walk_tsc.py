@@ -57,7 +57,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import hull, polygon
+from .. import polygon
 from ..dcm import DOUBLE, SINGLE, phase_at, straight_walk, walk_duration
 from ..gait import FootShape, Gait
 from ..generator import GeneratorInputs, GeneratorParams, init_state, phase_of, tick
@@ -239,9 +239,9 @@ def walk_program(robot: Robot, params: TscParams, footsteps, n_ticks: int, d0, r
         u3, u_sw = _swing_progress(params, s, gait, gst, ph, i, u_sw, timed)
         corners = kin.sole_corners(robot, pts, rots)
         st_c = corners[stance_foot]
-        # the support polygon is the hull of these corners: the stance sole's (twice) in single support
-        support = jnp.where(in_ss, jnp.concatenate([st_c, st_c]), corners.reshape(8, 2))
-        cop, _ = hull.project_points(support, out.vrp_cmd[:2])
+        support = jnp.where(in_ss, jnp.concatenate([st_c, jnp.broadcast_to(st_c[-1:], st_c.shape)]),
+                            polygon.hull_of_points(corners.reshape(8, 2)))
+        cop, _ = polygon.project(support, out.vrp_cmd[:2])
         cop_buf = cop_buf.at[k % XI_BUFFER].set(cop)
         # stages 3-4: ground force and its distribution
         force = gf.ground_force(com, v_est[2], cop, s.z0, s.b, robot.mass, robot.g, params.kz, params.dz, params.mu)
