@@ -82,19 +82,27 @@ _yaw = st.one_of(st.floats(-3.2, 3.2), st.sampled_from([0.0, np.pi / 2, np.pi]))
 _pose = st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), _yaw)
 
 
-@given(_pose, st.one_of(_pose, st.just(None)), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.booleans())
-def test_projection_onto_two_feet_equals_the_gift_wrapped_hull(pose_a, pose_b, px, py, aligned):
-    # pose_b None: both feet in one place (every corner twice); aligned: the same yaw and x
-    # (collinear edges on the hull), as when the feet stand side by side
+def _check_two_feet(project, pose_a, pose_b, px, py, aligned):
+    """``project(points, p)`` against the oracle on two feet. pose_b None: both feet in one
+    place (every corner twice); aligned: the same yaw and x (collinear edges on the hull),
+    as when the feet stand side by side."""
     if pose_b is None:
         pose_b = pose_a
     elif aligned:
         pose_b = (pose_a[0], pose_b[1], pose_a[2])
     points, p = _feet(pose_a, pose_b), jnp.asarray([px, py])
-    (rx, r_in), (nx, n_in) = _gift_jit(points, p), _oracle_jit(points, p)
+    (rx, r_in), (nx, n_in) = _oracle_jit(points, p), project(points, p)
     np.testing.assert_allclose(nx, rx, atol=1e-12)
     if not np.allclose(rx, p, atol=1e-12):  # off the boundary both call it alike
         assert bool(n_in) == bool(r_in)
+
+
+_two_feet = given(_pose, st.one_of(_pose, st.just(None)), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.booleans())
+
+
+@_two_feet
+def test_projection_onto_two_feet_equals_the_gift_wrapped_hull(pose_a, pose_b, px, py, aligned):
+    _check_two_feet(_gift_jit, pose_a, pose_b, px, py, aligned)
 
 
 @given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=3, max_size=8),
@@ -168,17 +176,9 @@ def _spread(points) -> float:
     return float(np.max(np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))))
 
 
-@given(_pose, st.one_of(_pose, st.just(None)), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5), st.booleans())
+@_two_feet
 def test_project_points_onto_two_feet_equals_the_oracle(pose_a, pose_b, px, py, aligned):
-    if pose_b is None:
-        pose_b = pose_a
-    elif aligned:
-        pose_b = (pose_a[0], pose_b[1], pose_a[2])
-    points, p = _feet(pose_a, pose_b), jnp.asarray([px, py])
-    (rx, r_in), (nx, n_in) = _oracle_jit(points, p), _points_jit(points, p)
-    np.testing.assert_allclose(nx, rx, atol=1e-12)
-    if not np.allclose(rx, p, atol=1e-12):
-        assert bool(n_in) == bool(r_in)
+    _check_two_feet(_points_jit, pose_a, pose_b, px, py, aligned)
 
 
 @given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1)), min_size=2, max_size=9),
