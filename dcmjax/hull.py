@@ -4,9 +4,9 @@ The support polygon of two feet is the convex hull of their corners. Gift wrappi
 (:func:`dcmjax.polygon.hull_of_points`) is M - 1 wrap steps one after another, each an
 argmin over all M points, every control tick; here the projection is the nearest point over
 all M (M - 1) / 2 segments between the points instead, a few wide elementwise operations
-and one chain of selects. On this project's 2-core CPU a LIP Fig. 5 sweep's later calls ran
-1.7-2.1x faster with it (run by run, in alternation) (2026-12-24, ``docs/cpu/lip_hull_2026-12-24.txt``), the same
-cells. The walking MJX controller keeps the gift wrapping: with this projection its cold
+and one chain of selects. On this project's 2-core CPU, run by run in alternation, a LIP
+Fig. 5 sweep's later calls ran 1.7-2.1x faster with it, with the same cells (2026-12-24,
+``docs/cpu/lip_hull_2026-12-24.txt``). The walking MJX controller keeps the gift wrapping: with this projection its cold
 Fig. 5 sweep on one H100 compiled for 15.6 / 15.8 s against 13.8 s in the same call
 (``docs/gpu/h100_2026-12-24_k/``), and its rollouts ran no faster. For one point set; batch
 with ``jax.vmap``.
