@@ -72,9 +72,10 @@ def project_on_pairs(pairs: PointPairs, point):
     px, py = point[0] - ox, point[1] - oy
     t, _ = polygon.edge_parameter(ex, ey, px - ax, py - ay)
     qx, qy = ax + t * ex, ay + t * ey
-    d2 = (px - qx) ** 2 + (py - qy) ** 2
-    # three values a lane in the chain: each more costs about a fifth of the projection
-    nx, ny, n2 = polygon.at_first_min(d2, qx, qy, d2)
+    # two values a lane in the chain (each more costs about a fifth of the projection); the
+    # nearest distance is derived from them, not carried
+    nx, ny = polygon.at_first_min((px - qx) ** 2 + (py - qy) ** 2, qx, qy)
+    n2 = (px - nx) ** 2 + (py - ny) ** 2
     dots = (x - nx) * (px - nx) + (y - ny) * (py - ny)
     tol = 8.0 * jnp.finfo(n2.dtype).eps * pairs.spread * (jnp.sqrt(n2) + pairs.spread)
     inside = jax.lax.stop_gradient(jnp.any(dots > tol))
